@@ -27,9 +27,7 @@ def add_model_options(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("model (defaults: MODEL.md)")
     g.add_argument("--omega", type=float, required=True, help="nondimensional mesh frequency ω")
     g.add_argument("--mu", type=float, default=None, help="friction coefficient μ (default 0.01)")
-    g.add_argument(
-        "--variance", type=float, default=0.0, help="variance of Δω per mesh period (default 0)"
-    )
+    g.add_argument("--variance", type=float, default=0.0, help="variance of Δω per mesh period (default 0)")
     g.add_argument("--seed", type=int, default=0, help="seed of the Δω generator (default 0)")
     g.add_argument(
         "--stiffness",
@@ -68,9 +66,7 @@ def _poincare(args: argparse.Namespace) -> int:
     steps = v.integer_at_least("--steps-per-period", args.steps_per_period, dyn.MIN_STEPS_PER_PERIOD)
     rng = np.random.default_rng(args.seed)
     omegas = mesh_frequencies(omega, variance, transient + periods, rng)
-    pts = dyn.period_map(
-        np.zeros(dyn.N_STATE), omegas, params=params, steps_per_period=steps, record=periods
-    )
+    pts = dyn.period_map(np.zeros(dyn.N_STATE), omegas, params=params, steps_per_period=steps, record=periods)
     if args.json:
         out = {"omega": omega, "mu": params.mu, "variance": variance, "points": pts.tolist()}
         json.dump(out, sys.stdout)

@@ -144,7 +144,11 @@ def rk4_period(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
         tab: (2N+1, 4) ``mesh_tables(params, N)``.
         omega: Ω_k, the mesh frequency over this period (> 0).
         n_steps: N, RK4 steps per period; must match ``tab``.
-        k1, k2, k3, k4, tmp: (14,) scratch arrays.
+        k1: (14,) scratch array for the first RK4 stage.
+        k2: (14,) scratch array for the second stage.
+        k3: (14,) scratch array for the third stage.
+        k4: (14,) scratch array for the fourth stage.
+        tmp: (14,) scratch array for the stage states.
 
     Returns:
         The nondimensional duration of the period, 2π / Ω_k.
@@ -351,9 +355,7 @@ def _coefs(coefs, batch: int) -> np.ndarray:
 def _check_tables(tables: np.ndarray, n: int) -> None:
     if not isinstance(tables, np.ndarray) or tables.shape != (2 * n + 1, 4):
         got = getattr(tables, "shape", type(tables).__name__)
-        raise ValueError(
-            f"`tables` must be mesh_tables(params, {n}) of shape ({2 * n + 1}, 4), got {got}."
-        )
+        raise ValueError(f"`tables` must be mesh_tables(params, {n}) of shape ({2 * n + 1}, 4), got {got}.")
 
 
 def advance(x, omegas, coef, tables, steps_per_period, out) -> None:

@@ -18,9 +18,7 @@ from gear_env import _validate as v
 MIN_FREQUENCY_FRACTION = 0.05  # MODEL.md: redraw when Ω_k < 0.05 ω
 
 
-def draw_delta_omega(
-    rng: np.random.Generator, omega: float, variance: float, n: int
-) -> np.ndarray:
+def draw_delta_omega(rng: np.random.Generator, omega: float, variance: float, n: int) -> np.ndarray:
     """Draw the frequency disturbances Δω_1 .. Δω_n.
 
     Args:

@@ -132,9 +132,7 @@ class GearGeometry:
     def g_alpha(self) -> float:
         """Length of action g_α [mm]."""
         return (
-            math.sqrt(self.r1a**2 - self.r1b**2)
-            + self.n2a
-            - (self.r1b + self.r2b) * math.tan(self.alpha_t)
+            math.sqrt(self.r1a**2 - self.r1b**2) + self.n2a - (self.r1b + self.r2b) * math.tan(self.alpha_t)
         )
 
     @property
