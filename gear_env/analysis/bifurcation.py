@@ -1,0 +1,268 @@
+"""Bifurcation (orbit) diagrams over ω or any model parameter.
+
+``bifurcation(params, values; parameter="omega", direction="up", fresh=False, ...)
+-> BifurcationResult``
+
+Shaped like ChaosTools' ``orbitdiagram(ds, i, p_index, pvalues; n, Ttr, u0)``: at each
+parameter value the Poincaré map (θ ≡ 0) is iterated ``transient`` periods and the next
+``n_points`` points are kept.
+
+* Continuation (``fresh=False``, the default): the state is carried from one value to
+  the next, starting from ``u0`` (zero if ``None``) at the first value of the sweep.
+  ``direction="up"`` sweeps increasing values, ``"down"`` decreasing, ``"both"`` runs the
+  two in parallel, so jumps and hysteresis show.
+* Fresh starts (``fresh=True``): every value starts from ``u0``; all values run in
+  parallel through ``gear_env.dynamics.period_map_batch``.
+
+Under noise every value draws its Δω sequence from a fresh ``default_rng(seed)``
+(common random numbers, as in :func:`~.lyapunov.lyapunov_sweep`), so the diagram is
+not made rough by different noise at neighbouring values.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numba import njit, prange
+
+from gear_env import _validate as v
+from gear_env import dynamics as dyn
+from gear_env.analysis.lyapunov import _params, _state
+from gear_env.noise import mesh_frequencies
+from gear_env.params import ModelParams
+
+DIRECTIONS = ("up", "down", "both")
+_rk4_period = dyn.rk4_period
+
+
+@njit(cache=True)
+def _continuation(x, omegas, coefs, tab, n_steps, transient, out):
+    """Carry ``x`` through the values in order: omegas (W, T+N), coefs (W, NC)."""
+    k1 = np.empty(14)
+    k2 = np.empty(14)
+    k3 = np.empty(14)
+    k4 = np.empty(14)
+    tmp = np.empty(14)
+    n_keep = out.shape[1]
+    for w in range(omegas.shape[0]):
+        for k in range(omegas.shape[1]):
+            _rk4_period(x, coefs[w], tab, omegas[w, k], n_steps, k1, k2, k3, k4, tmp)
+            if k >= transient:
+                j = k - transient
+                if j < n_keep:
+                    out[w, j] = x
+
+
+@njit(cache=True, parallel=True)
+def _continuation_batch(X, omegas, coefs, tab, n_steps, transient, out):
+    """Run :func:`_continuation` for every sweep (direction) d in parallel."""
+    for d in prange(X.shape[0]):
+        _continuation(X[d], omegas[d], coefs[d], tab, n_steps, transient, out[d])
+
+
+@dataclass(frozen=True)
+class BifurcationResult:
+    """A bifurcation diagram.
+
+    Attributes:
+        parameter: Name of the swept parameter ("omega" or a ModelParams field).
+        values: (W,) parameter values, increasing.
+        up: (W, n_points, 14) points of the upward sweep (or of the fresh starts), or None.
+        down: (W, n_points, 14) points of the downward sweep, stored in increasing
+            value order like ``values``, or None.
+        direction: "up", "down", "both" (continuation) or "fresh".
+        omega: ω when another parameter is swept, else NaN.
+        variance: Var(Δω).
+        seed: Noise seed.
+        meta: Other inputs (transient, steps per period, μ), for the saved file.
+    """
+
+    parameter: str
+    values: np.ndarray
+    up: np.ndarray | None
+    down: np.ndarray | None
+    direction: str
+    omega: float
+    variance: float
+    seed: int
+    meta: dict = field(default_factory=dict)
+
+    def save(self, path) -> Path:
+        """Write the diagram to ``path`` as ``.npz`` (``np.load`` reads it back)."""
+        path = Path(path)
+        data = {
+            "parameter": np.array(self.parameter),
+            "values": self.values,
+            "direction": np.array(self.direction),
+            "omega": np.array(self.omega),
+            "variance": np.array(self.variance),
+            "seed": np.array(self.seed),
+        }
+        for k, val in self.meta.items():
+            data[f"meta_{k}"] = np.array(val)
+        if self.up is not None:
+            data["up"] = self.up
+        if self.down is not None:
+            data["down"] = self.down
+        try:
+            np.savez_compressed(path, **data)
+        except OSError as exc:
+            raise ValueError(f"`data` path {str(path)!r} cannot be written: {exc.strerror}.") from None
+        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+
+
+def _values(values) -> np.ndarray:
+    try:
+        arr = np.array(values, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"`values` must be an array of numbers, got {values!r}.") from None
+    if arr.shape[0] < 1 or not np.all(np.isfinite(arr)):
+        raise ValueError(f"`values` must be a non-empty array of finite numbers, got {arr!r}.")
+    if np.any(np.diff(arr) <= 0):
+        raise ValueError("`values` must be strictly increasing, got an unsorted or repeated grid.")
+    return arr
+
+
+def bifurcation(
+    params: ModelParams | None = None,
+    values=(),
+    *,
+    parameter: str = "omega",
+    omega: float = 1.0,
+    variance: float = 0.0,
+    seed: int = 0,
+    transient: int = 300,
+    n_points: int = 100,
+    steps_per_period: int = 256,
+    direction: str = "up",
+    fresh: bool = False,
+    u0=None,
+    progress: bool = False,
+) -> BifurcationResult:
+    """Bifurcation diagram of the Poincaré map over ``values`` of ``parameter``.
+
+    ``bifurcation(params, values; parameter="omega", omega=1.0, variance=0, seed=0,
+    transient=300, n_points=100, steps_per_period=256, direction="up", fresh=False,
+    u0=None, progress=False) -> BifurcationResult``
+
+    Args:
+        params: Model parameters; ``None`` means ``ModelParams()``.
+        values: Strictly increasing parameter values (W,).
+        parameter: "omega" (the mesh frequency) or a numeric ModelParams field or
+            scalar name accepted by ``ModelParams.replace`` (e.g. "mu", "f_m", "xi71").
+        omega: The mesh frequency when ``parameter`` is not "omega". Default 1.0.
+        variance: Var(Δω). Default 0.
+        seed: Noise seed. Default 0.
+        transient: Mesh periods dropped at each value. Default 300 (continuation
+            starts close to the previous attractor; use more with ``fresh``).
+        n_points: Poincaré points kept per value. Default 100.
+        steps_per_period: RK4 steps per mesh period. Default 256.
+        direction: "up", "down" or "both" (continuation only). Default "up".
+        fresh: Start every value from ``u0`` instead of carrying the state. Default False.
+        u0: Initial state (14,); ``None`` is zero.
+        progress: Show a tqdm progress bar (over blocks of values). Default False.
+
+    Returns:
+        A :class:`BifurcationResult`.
+
+    Raises:
+        ValueError: For an invalid argument.
+    """
+    params = _params(params)
+    grid = _values(values)
+    parameter = str(parameter)
+    variance = v.nonnegative("variance", variance)
+    transient = v.integer_at_least("transient", transient, 0)
+    n_points = v.integer_at_least("n_points", n_points, 1)
+    steps = v.integer_at_least("steps_per_period", steps_per_period, dyn.MIN_STEPS_PER_PERIOD)
+    direction = v.choice("direction", direction, DIRECTIONS)
+    x0 = _state("u0", u0)
+    tab = dyn.mesh_tables(params, steps)
+    n_total = transient + n_points
+    if parameter == "omega":
+        if np.any(grid <= 0):
+            raise ValueError(f"`values` of omega must be > 0, got {grid.min()!r}.")
+        omega_fixed = math.nan
+        coefs = np.repeat(params.pack()[None, :], grid.shape[0], axis=0)
+        noms = grid
+    else:
+        omega_fixed = v.positive("omega", omega)
+        rows = []
+        for val in grid:
+            p = params.replace(**{parameter: float(val)})
+            if not np.array_equal(dyn.mesh_tables(p, steps), tab):
+                raise ValueError(
+                    f"`parameter` must not change the mesh tables (geometry, stiffness, phi), "
+                    f"got {parameter!r}."
+                )
+            rows.append(p.pack())
+        coefs = np.array(rows)
+        noms = np.full(grid.shape[0], omega_fixed)
+    om = np.empty((grid.shape[0], n_total))
+    for i, w in enumerate(noms):
+        om[i] = mesh_frequencies(float(w), variance, n_total, np.random.default_rng(seed))
+
+    up = down = None
+    bar = _bar(progress, grid.shape[0], f"bifurcation {parameter}")
+    # Blocks of values, so the progress bar moves; the state is carried across blocks.
+    block = max(1, min(grid.shape[0], 25))
+    if fresh:
+        up = np.empty((grid.shape[0], n_points, 14))
+        for s in range(0, grid.shape[0], block):
+            e = min(grid.shape[0], s + block)
+            up[s:e] = dyn.period_map_batch(
+                np.repeat(x0[None, :], e - s, axis=0), om[s:e], coefs[s:e], tab, steps,
+                record=n_points,
+            )
+            bar.update(e - s)
+        bar.close()
+        return BifurcationResult(parameter, grid, up, None, "fresh", omega_fixed, variance,
+                                 int(seed), _meta(transient, steps, params))
+    dirs = ["up", "down"] if direction == "both" else [direction]
+    order = {"up": np.arange(grid.shape[0]), "down": np.arange(grid.shape[0])[::-1]}
+    X = np.repeat(x0[None, :], len(dirs), axis=0)
+    out = np.empty((len(dirs), grid.shape[0], n_points, 14))
+    for s in range(0, grid.shape[0], block):
+        e = min(grid.shape[0], s + block)
+        idx = [order[d][s:e] for d in dirs]
+        om_b = np.ascontiguousarray(np.stack([om[i] for i in idx]))
+        co_b = np.ascontiguousarray(np.stack([coefs[i] for i in idx]))
+        res = np.empty((len(dirs), e - s, n_points, 14))
+        _continuation_batch(X, om_b, co_b, tab, steps, transient, res)
+        for j, i in enumerate(idx):
+            out[j, i] = res[j]
+        bar.update(e - s)
+    bar.close()
+    for j, d in enumerate(dirs):
+        if d == "up":
+            up = out[j]
+        else:
+            down = out[j]
+    return BifurcationResult(parameter, grid, up, down, direction, omega_fixed, variance,
+                             int(seed), _meta(transient, steps, params))
+
+
+def _meta(transient: int, steps: int, params: ModelParams) -> dict:
+    return {"transient": transient, "steps_per_period": steps, "mu": params.mu,
+            "params": repr(params)}
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        """Do nothing."""
+
+    def close(self) -> None:
+        """Do nothing."""
+
+
+def _bar(progress: bool, total: int, desc: str):
+    if not progress:
+        return _NoBar()
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # tqdm is optional: no bar
+        return _NoBar()
+    return tqdm(total=total, desc=desc, unit="pt", leave=False)

@@ -1,0 +1,210 @@
+"""``gear-env`` subcommands of the analysis: classify, lyapunov, bifurcation, timeseries, reproduce.
+
+Registered through ``gear_env.cli.COMMAND_MODULES``. Bad input raises ``ValueError``
+(one sentence naming the option); ``gear_env.cli.main`` prints it and exits with 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from gear_env import _validate as v
+
+
+def _model(args):
+    from gear_env.cli import model_from_args
+
+    return model_from_args(args)
+
+
+def _common(args):
+    from gear_env import dynamics as dyn
+
+    return (
+        v.nonnegative("--variance", args.variance),
+        v.integer_at_least("--seed", args.seed, 0),
+        v.integer_at_least("--steps-per-period", args.steps_per_period, dyn.MIN_STEPS_PER_PERIOD),
+    )
+
+
+def _classify(args) -> int:
+    from gear_env.analysis.regime import classify
+
+    omega = v.positive("--omega", args.omega)
+    variance, seed, steps = _common(args)
+    transient = v.integer_at_least("--transient", args.transient, 0)
+    periods = v.integer_at_least("--periods", args.periods, 64)
+    r = classify(_model(args), omega, variance=variance, seed=seed, transient=transient,
+                 n_periods=periods, steps_per_period=steps)
+    if args.json:
+        json.dump(r.to_json(), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        period = "" if r.period is None else f" (period {r.period})"
+        print(f"ω = {omega:g}, variance = {variance:g}: {r.regime}{period}; "
+              f"λ = {r.lyapunov:+.5f} per unit τ, dispersion = {r.dispersion:.4g}")
+    return 0
+
+
+def _lyapunov(args) -> int:
+    from gear_env.analysis.lyapunov import lyapunov
+
+    omega = v.positive("--omega", args.omega)
+    variance, seed, steps = _common(args)
+    transient = v.integer_at_least("--transient", args.transient, 0)
+    periods = v.integer_at_least("--periods", args.periods, 1)
+    d0 = v.positive("--d0", args.d0)
+    r = lyapunov(_model(args), omega, variance=variance, seed=seed, transient=transient,
+                 n_periods=periods, steps_per_period=steps, d0=d0)
+    checkpoints = sorted({max(1, len(r.history) * q // 4) for q in (1, 2, 3, 4)})
+    conv = [{"tau": float(r.tau[i - 1]), "exponent": float(r.history[i - 1])} for i in checkpoints]
+    if args.json:
+        json.dump({"omega": omega, "variance": variance, "exponent": r.exponent,
+                   "per_period": r.per_period, "convergence": conv}, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(f"ω = {omega:g}, variance = {variance:g}: λ = {r.exponent:+.6f} per unit τ "
+              f"({r.per_period:+.6f} per mesh period)")
+        for c in conv:
+            print(f"  after τ = {c['tau']:10.1f}: λ = {c['exponent']:+.6f}")
+    return 0
+
+
+def _bifurcation(args) -> int:
+    import numpy as np
+
+    from gear_env.analysis.bifurcation import bifurcation
+    from gear_env.analysis.plotting import bifurcation_figure
+
+    lo = v.positive("--omega-min", args.omega_min)
+    hi = v.positive("--omega-max", args.omega_max)
+    if hi <= lo:
+        raise ValueError(f"`--omega-max` must be > `--omega-min` = {lo:g}, got {hi:g}.")
+    num = v.integer_at_least("--num", args.num, 2)
+    variance, seed, steps = _common(args)
+    transient = v.integer_at_least("--transient", args.transient, 0)
+    points = v.integer_at_least("--points", args.points, 1)
+    if args.out is None and args.data is None:
+        raise ValueError("`--out` or `--data` must be given, got neither.")
+    res = bifurcation(_model(args), np.linspace(lo, hi, num), variance=variance, seed=seed,
+                      transient=transient, n_points=points, steps_per_period=steps,
+                      direction=args.direction, fresh=args.fresh,
+                      progress=not args.no_progress and sys.stderr.isatty())
+    if args.data is not None:
+        print(f"wrote {res.save(args.data)}")
+    if args.out is not None:
+        print(f"wrote {bifurcation_figure(res, args.out)}")
+    return 0
+
+
+def _timeseries(args) -> int:
+    from gear_env.analysis.plotting import timeseries_figure
+    from gear_env.analysis.timeseries import time_series
+
+    omega = v.positive("--omega", args.omega)
+    variance, seed, steps = _common(args)
+    transient = v.integer_at_least("--transient", args.transient, 0)
+    periods = v.integer_at_least("--periods", args.periods, 1)
+    points = v.integer_at_least("--points", args.points, periods)
+    ts = time_series(_model(args), omega, variance=variance, seed=seed, transient=transient,
+                     n_periods=periods, n_points=points, steps_per_period=steps)
+    print(f"wrote {timeseries_figure(ts, args.out)}")
+    return 0
+
+
+def _reproduce(args) -> int:
+    from gear_env.analysis.reproduce import reproduce
+
+    path = reproduce(args.out, progress=not args.no_progress, quick=args.quick)
+    print(f"wrote {path}")
+    return 0
+
+
+def _model_group(p: argparse.ArgumentParser, *, omega: bool) -> None:
+    from gear_env.cli import add_model_options
+
+    if omega:
+        add_model_options(p)
+        return
+    g = p.add_argument_group("model (defaults: MODEL.md)")
+    g.add_argument("--mu", type=float, default=None, help="friction coefficient μ (default 0.01)")
+    g.add_argument("--variance", type=float, default=0.0, help="variance of Δω per mesh period (default 0)")
+    g.add_argument("--seed", type=int, default=0, help="seed of the Δω generator (default 0)")
+    g.add_argument("--stiffness", choices=("constant", "contact-length"), default="constant",
+                   help="mesh-stiffness shape κ(θ) (default constant)")
+    g.add_argument("--steps-per-period", type=int, default=256,
+                   help="RK4 steps per mesh period (default 256)")
+
+
+def register(subparsers) -> None:
+    """Add ``classify``, ``lyapunov``, ``bifurcation``, ``timeseries`` and ``reproduce``."""
+    p = subparsers.add_parser(
+        "classify", help="regime at one ω: periodic (with period), quasi-periodic or chaotic",
+        description="Classify the motion by the largest Lyapunov exponent (chaotic if λ > 1e-3 "
+                    "per unit τ) and the dispersion of the Poincaré points (periodic if they repeat "
+                    "with a period ≤ 16). The defaults (1000 transient + 2000 averaging periods) "
+                    "agree with a 4000-period exponent at every point of the 0.46..1.6 sweep.",
+    )
+    _model_group(p, omega=True)
+    p.add_argument("--transient", type=int, default=1000, help="transient mesh periods (default 1000)")
+    p.add_argument("--periods", type=int, default=2000, help="averaging mesh periods (default 2000)")
+    p.add_argument("--json", action="store_true",
+                   help='print {"regime", "period", "lyapunov", "dispersion"} as one JSON object')
+    p.set_defaults(func=_classify)
+
+    p = subparsers.add_parser(
+        "lyapunov", help="largest Lyapunov exponent at one ω (Benettin, shared noise)",
+        description="Two trajectories with Benettin renormalisation every mesh period; under "
+                    "noise both see the same Δω sequence. λ is per unit nondimensional time τ.",
+    )
+    _model_group(p, omega=True)
+    p.add_argument("--transient", type=int, default=500, help="transient mesh periods (default 500)")
+    p.add_argument("--periods", type=int, default=1000, help="averaging mesh periods (default 1000)")
+    p.add_argument("--d0", type=float, default=1e-8, help="separation of the trajectories (default 1e-8)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_lyapunov)
+
+    p = subparsers.add_parser(
+        "bifurcation", help="bifurcation diagram of x1 and x13 over ω (figure and/or .npz)",
+        description="Poincaré points over an ω grid. By default the state is carried from one ω "
+                    "to the next (continuation), so jumps and hysteresis show; --direction both "
+                    "draws the up (blue) and down (red) sweeps; --fresh starts every ω from zero.",
+    )
+    p.add_argument("--omega-min", type=float, required=True, help="lowest ω")
+    p.add_argument("--omega-max", type=float, required=True, help="highest ω")
+    p.add_argument("--num", type=int, required=True, help="number of ω values (>= 2)")
+    _model_group(p, omega=False)
+    p.add_argument("--direction", choices=("up", "down", "both"), default="both",
+                   help="sweep direction (default both)")
+    p.add_argument("--fresh", action="store_true", help="start every ω from the zero state")
+    p.add_argument("--transient", type=int, default=300, help="transient periods per ω (default 300)")
+    p.add_argument("--points", type=int, default=100, help="Poincaré points per ω (default 100)")
+    p.add_argument("--out", default=None, help="PNG figure to write")
+    p.add_argument("--data", default=None, help=".npz file to write")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_bifurcation)
+
+    p = subparsers.add_parser(
+        "timeseries", help="time history, phase portrait, Poincaré map and spectrum at one ω",
+        description="Write one 4-panel figure: x13(τ), (x13, x14) phase portrait, Poincaré map "
+                    "and the amplitude spectrum of x13 in mesh orders.",
+    )
+    _model_group(p, omega=True)
+    p.add_argument("--transient", type=int, default=500, help="transient mesh periods (default 500)")
+    p.add_argument("--periods", type=int, default=64, help="mesh periods of dense history (default 64)")
+    p.add_argument("--points", type=int, default=500, help="Poincaré points (default 500)")
+    p.add_argument("--out", required=True, help="PNG figure to write")
+    p.set_defaults(func=_timeseries)
+
+    p = subparsers.add_parser(
+        "reproduce", help="regenerate every result of the paper with this model into DIR/REPORT.md",
+        description="Bifurcation diagrams (deterministic, three noise levels, μ = 0 and 0.5), "
+                    "Poincaré maps and time histories at the paper's ω values, Lyapunov curves and "
+                    "the chaos-onset table against the paper's. About 2-4 minutes on 2 cores.",
+    )
+    p.add_argument("--out", required=True, help="output directory (created)")
+    p.add_argument("--quick", action="store_true", help="coarse grids, for testing (< 1 minute)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_reproduce)

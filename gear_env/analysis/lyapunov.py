@@ -1,0 +1,411 @@
+"""Largest Lyapunov exponent of the mesh-period map, by Benettin's two-trajectory method.
+
+``lyapunov(params, omega; variance, seed, transient, n_periods, ...) -> LyapunovResult``
+
+A reference trajectory ``x`` and a neighbour ``y = x + d0 e`` are advanced together by
+the kernel's RK4 mesh-period map (``gear_env.dynamics.rk4_period``), both with the same
+mesh frequency ``Ω_k`` in period k: under noise this is the exponent of the random
+dynamical system (one realisation of Δω, shared). Every ``renorm_every`` periods the
+separation ``d = |y − x|`` (Euclidean over all 14 states) is measured, ``log(d / d0)`` is
+accumulated and ``y`` is pulled back to distance ``d0`` along ``y − x``. After ``m``
+renormalisations
+
+    λ_m = Σ_{i ≤ m} log(d_i / d0) / τ_m,    τ_m = Σ_k 2π / Ω_k   (elapsed nondimensional time)
+
+so the exponent is per unit of τ = ω_n t, not per mesh period. ``history`` holds λ_m.
+
+Reference: G. Benettin, L. Galgani, A. Giorgilli, J.-M. Strelcyn, Meccanica 15 (1980) 9;
+ChaosTools.jl ``lyapunov(ds, T; d0, Ttr, Δt)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from gear_env import _validate as v
+from gear_env import dynamics as dyn
+from gear_env.noise import mesh_frequencies
+from gear_env.params import ModelParams
+
+NSTATE = 14
+#: Default transient, in mesh periods, before the exponent is accumulated.
+DEFAULT_TRANSIENT = 500
+#: Default initial separation (states are O(1): displacements over the half backlash).
+DEFAULT_D0 = 1e-8
+
+_rk4_period = dyn.rk4_period
+
+
+@njit(cache=True)
+def _benettin_core(x, omegas, coefs, tab, n_steps, n_transient, d0, renorm_every, points, hist):
+    """Advance ``x`` in place over ``omegas``; return (Σ log(d/d0), τ, renormalisations).
+
+    The first ``n_transient`` periods move ``x`` alone. Then ``y = x + d0 e`` with
+    ``e = (1, .., 1)/√14`` follows. ``coefs`` is (1, NC), or (P, NC) with one row per
+    period (for a per-period Δξ). The last ``points.shape[0]`` Poincaré points of ``x``
+    are written into ``points``; ``hist[m]`` receives the running estimate λ_m.
+    """
+    n_total = omegas.shape[0]
+    n_rec = points.shape[0]
+    per_period = coefs.shape[0] > 1
+    k1 = np.empty(NSTATE)
+    k2 = np.empty(NSTATE)
+    k3 = np.empty(NSTATE)
+    k4 = np.empty(NSTATE)
+    tmp = np.empty(NSTATE)
+    y = np.empty(NSTATE)
+    for k in range(n_transient):
+        row = k if per_period else 0
+        _rk4_period(x, coefs[row], tab, omegas[k], n_steps, k1, k2, k3, k4, tmp)
+        if n_total - k <= n_rec:
+            points[n_rec - (n_total - k)] = x
+    e = d0 / math.sqrt(NSTATE)
+    for i in range(NSTATE):
+        y[i] = x[i] + e
+    sum_log = 0.0
+    tau = 0.0
+    m = 0
+    since = 0
+    for k in range(n_transient, n_total):
+        row = k if per_period else 0
+        om = omegas[k]
+        _rk4_period(x, coefs[row], tab, om, n_steps, k1, k2, k3, k4, tmp)
+        _rk4_period(y, coefs[row], tab, om, n_steps, k1, k2, k3, k4, tmp)
+        tau += 2.0 * math.pi / om
+        if n_total - k <= n_rec:
+            points[n_rec - (n_total - k)] = x
+        since += 1
+        if since == renorm_every or k == n_total - 1:
+            since = 0
+            d2 = 0.0
+            for i in range(NSTATE):
+                diff = y[i] - x[i]
+                d2 += diff * diff
+            d = math.sqrt(d2)
+            if d > 0.0 and math.isfinite(d):
+                sum_log += math.log(d / d0)
+                s = d0 / d
+                for i in range(NSTATE):
+                    y[i] = x[i] + (y[i] - x[i]) * s
+            else:
+                # Both trajectories coincide to the last bit (or blew up): restart the
+                # neighbour; count the period at the machine-precision floor.
+                sum_log += math.log(2.2e-16 / d0)
+                for i in range(NSTATE):
+                    y[i] = x[i] + e
+            if m < hist.shape[0]:
+                hist[m] = sum_log / tau
+            m += 1
+    return sum_log, tau, m
+
+
+@njit(cache=True, parallel=True)
+def _benettin_batch(X0, omegas, coef, tab, n_steps, n_transient, d0, renorm_every, points, hist):
+    """Run :func:`_benettin_core` for every row of X0/omegas in parallel (prange).
+
+    ``X0`` (B, 14) is updated in place; ``coef`` is (B, NC); ``points`` (B, R, 14);
+    ``hist`` (B, H). Returns the exponents (B,).
+    """
+    nb = X0.shape[0]
+    out = np.empty(nb)
+    for b in prange(nb):
+        coefs = coef[b : b + 1]
+        s, tau, m = _benettin_core(
+            X0[b], omegas[b], coefs, tab, n_steps, n_transient, d0, renorm_every,
+            points[b], hist[b],
+        )
+        out[b] = s / tau if tau > 0.0 else np.nan
+    return out
+
+
+@dataclass(frozen=True)
+class LyapunovResult:
+    """Largest Lyapunov exponent and its convergence.
+
+    Attributes:
+        exponent: λ per unit nondimensional time τ (divide by ω_n for 1/s).
+        history: (m,) running estimate λ_m after each renormalisation.
+        tau: (m,) elapsed τ at each renormalisation (after the transient).
+        points: (n_periods, 14) Poincaré points of the reference trajectory.
+        final_state: (14,) state at the end, for continuation (``u0``).
+        omega: Nominal mesh frequency ω.
+        variance: Var(Δω).
+        per_period: λ expressed per mesh period, ``exponent · 2π / ω``.
+    """
+
+    exponent: float
+    history: np.ndarray
+    tau: np.ndarray
+    points: np.ndarray
+    final_state: np.ndarray
+    omega: float
+    variance: float
+
+    @property
+    def per_period(self) -> float:
+        """λ per nominal mesh period 2π/ω."""
+        return self.exponent * 2.0 * math.pi / self.omega
+
+
+def _params(params) -> ModelParams:
+    if params is None:
+        return ModelParams()
+    if not isinstance(params, ModelParams):
+        raise ValueError(f"`params` must be a ModelParams or None, got {type(params).__name__}.")
+    return params
+
+
+def _state(name: str, u0) -> np.ndarray:
+    if u0 is None:
+        return np.zeros(NSTATE)
+    try:
+        arr = np.array(u0, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be a sequence of 14 numbers, got {u0!r}.") from None
+    if arr.shape != (NSTATE,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"`{name}` must be 14 finite numbers, got shape {arr.shape}.")
+    return arr
+
+
+def _check_common(steps_per_period, d0, renorm_every):
+    return (
+        v.integer_at_least("steps_per_period", steps_per_period, dyn.MIN_STEPS_PER_PERIOD),
+        v.positive("d0", d0),
+        v.integer_at_least("renorm_every", renorm_every, 1),
+    )
+
+
+def _tau_grid(omegas: np.ndarray, n_transient: int, renorm_every: int, m: int) -> np.ndarray:
+    dt = 2.0 * np.pi / omegas[n_transient:]
+    cum = np.cumsum(dt)
+    idx = np.minimum(np.arange(1, m + 1) * renorm_every, cum.shape[0]) - 1
+    return cum[idx]
+
+
+def lyapunov(
+    params: ModelParams | None = None,
+    omega: float = 1.0,
+    *,
+    variance: float = 0.0,
+    seed: int = 0,
+    transient: int = DEFAULT_TRANSIENT,
+    n_periods: int = 1000,
+    steps_per_period: int = 256,
+    d0: float = DEFAULT_D0,
+    renorm_every: int = 1,
+    u0=None,
+) -> LyapunovResult:
+    """Largest Lyapunov exponent at mesh frequency ω (Benettin, shared noise).
+
+    ``lyapunov(params, ω; variance=0, seed=0, transient=500, n_periods=1000,
+    steps_per_period=256, d0=1e-8, renorm_every=1, u0=None) -> LyapunovResult``
+
+    ``λ = Σ log(d_i / d0) / Σ_k 2π/Ω_k`` over ``n_periods`` mesh periods after
+    ``transient`` periods (see the module docstring).
+
+    Args:
+        params: Model parameters; ``None`` means ``ModelParams()`` (MODEL.md defaults).
+        omega: Nominal nondimensional mesh frequency ω > 0.
+        variance: Var(Δω) of the iid mesh-frequency noise (MODEL.md). Default 0.
+        seed: Seed of the numpy Generator for Δω; one realisation drives both
+            trajectories, transient included.
+        transient: Mesh periods discarded before measuring. Default 500.
+        n_periods: Mesh periods over which λ is averaged. Default 1000.
+        steps_per_period: RK4 steps per mesh period N. Default 256 (MODEL.md).
+        d0: Initial and renormalised separation. Default 1e-8.
+        renorm_every: Periods between renormalisations. Default 1.
+        u0: Initial state (14,), at θ = 0; ``None`` is the MODEL.md zero state.
+
+    Returns:
+        A :class:`LyapunovResult`.
+
+    Raises:
+        ValueError: For an invalid argument (one sentence naming it).
+
+    Example:
+        >>> r = lyapunov(omega=0.6, n_periods=200, transient=200)
+        >>> r.exponent < 0     # a stable periodic orbit
+        True
+    """
+    params = _params(params)
+    omega = v.positive("omega", omega)
+    variance = v.nonnegative("variance", variance)
+    transient = v.integer_at_least("transient", transient, 0)
+    n_periods = v.integer_at_least("n_periods", n_periods, 1)
+    steps_per_period, d0, renorm_every = _check_common(steps_per_period, d0, renorm_every)
+    x = _state("u0", u0)
+    rng = np.random.default_rng(seed)
+    omegas = mesh_frequencies(omega, variance, transient + n_periods, rng)
+    coefs = params.pack()[None, :]
+    tab = dyn.mesh_tables(params, steps_per_period)
+    points = np.empty((n_periods, NSTATE))
+    hist = np.empty(-(-n_periods // renorm_every))
+    s, tau, m = _benettin_core(
+        x, omegas, coefs, tab, steps_per_period, transient, d0, renorm_every, points, hist
+    )
+    _check_finite(x, omega)
+    return LyapunovResult(
+        exponent=float(s / tau),
+        history=hist[:m].copy(),
+        tau=_tau_grid(omegas, transient, renorm_every, m),
+        points=points,
+        final_state=x.copy(),
+        omega=omega,
+        variance=variance,
+    )
+
+
+def finite_time_lyapunov(
+    x0,
+    omegas,
+    *,
+    params: ModelParams | None = None,
+    steps_per_period: int = 256,
+    delta_xi=None,
+    d0: float = DEFAULT_D0,
+) -> float:
+    """Finite-time largest Lyapunov exponent along a given (e.g. controlled) run.
+
+    ``finite_time_lyapunov(x0, omegas; params=None, steps_per_period=256,
+    delta_xi=None, d0=1e-8) -> λ``
+
+    Both trajectories start at ``x0`` (+ ``d0`` along (1..1)/√14) and see exactly the
+    applied frequencies ``omegas`` and, if given, the added mesh damping ``delta_xi[k]``
+    of period k (set as ``coef[C_DXI]``, replacing ``params.delta_xi``). Renormalised
+    every period; no transient.
+
+    Args:
+        x0: (14,) state at the start of the first period.
+        omegas: (P,) the Ω_k applied, all > 0.
+        params: Model parameters; ``None`` means ``ModelParams()``.
+        steps_per_period: RK4 steps per mesh period. Default 256.
+        delta_xi: (P,) added mesh damping Δξ ≥ 0 per period, or ``None``.
+        d0: Separation. Default 1e-8.
+
+    Returns:
+        λ per unit nondimensional time over the P periods.
+
+    Raises:
+        ValueError: For an invalid argument.
+    """
+    params = _params(params)
+    x = _state("x0", x0)
+    try:
+        om = np.array(omegas, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"`omegas` must be an array of numbers, got {omegas!r}.") from None
+    if om.shape[0] < 1 or not np.all(np.isfinite(om)) or np.any(om <= 0):
+        raise ValueError(f"`omegas` must be a non-empty array of finite numbers > 0, got {om!r}.")
+    steps_per_period, d0, _ = _check_common(steps_per_period, d0, 1)
+    base = params.pack()
+    if delta_xi is None:
+        coefs = base[None, :]
+    else:
+        try:
+            dxi = np.array(delta_xi, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"`delta_xi` must be an array of numbers, got {delta_xi!r}.") from None
+        if dxi.shape != om.shape or not np.all(np.isfinite(dxi)) or np.any(dxi < 0):
+            raise ValueError(
+                f"`delta_xi` must be {om.shape[0]} finite numbers >= 0 (one per period), "
+                f"got shape {dxi.shape}."
+            )
+        coefs = np.repeat(base[None, :], om.shape[0], axis=0)
+        coefs[:, dyn.C_DXI] = dxi
+        if coefs.shape[0] == 1:
+            coefs = coefs.copy()
+    tab = dyn.mesh_tables(params, steps_per_period)
+    points = np.empty((0, NSTATE))
+    hist = np.empty(0)
+    s, tau, _ = _benettin_core(x, om, coefs, tab, steps_per_period, 0, d0, 1, points, hist)
+    _check_finite(x, float(om[0]))
+    return float(s / tau)
+
+
+def lyapunov_sweep(
+    params: ModelParams | None = None,
+    omegas=(),
+    *,
+    variance: float = 0.0,
+    seed: int = 0,
+    transient: int = DEFAULT_TRANSIENT,
+    n_periods: int = 1000,
+    steps_per_period: int = 256,
+    d0: float = DEFAULT_D0,
+    renorm_every: int = 1,
+    u0=None,
+    record: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Largest Lyapunov exponent at many ω at once, in parallel (numba prange).
+
+    ``lyapunov_sweep(params, ωs; variance=0, seed=0, transient=500, n_periods=1000,
+    steps_per_period=256, d0=1e-8, renorm_every=1, u0=None, record=0) -> (λs, points)``
+
+    Every grid point starts fresh from ``u0`` and uses the Δω sequence that
+    ``lyapunov(params, ω, seed=seed, ...)`` would draw (common random numbers across ω),
+    so ``lyapunov_sweep(p, [w])[0][0] == lyapunov(p, w).exponent``.
+
+    Args:
+        params: Model parameters; ``None`` means ``ModelParams()``.
+        omegas: (W,) nominal mesh frequencies, all > 0.
+        variance: Var(Δω). Default 0.
+        seed: Noise seed. Default 0.
+        transient: Discarded mesh periods. Default 500.
+        n_periods: Averaging mesh periods. Default 1000.
+        steps_per_period: RK4 steps per period. Default 256.
+        d0: Separation. Default 1e-8.
+        renorm_every: Periods between renormalisations. Default 1.
+        u0: Initial state (14,) for every point; ``None`` is zero.
+        record: How many final Poincaré points of each reference trajectory to return.
+
+    Returns:
+        ``(exponents (W,), points (W, record, 14))``.
+
+    Raises:
+        ValueError: For an invalid argument.
+    """
+    params = _params(params)
+    grid = _grid("omegas", omegas)
+    variance = v.nonnegative("variance", variance)
+    transient = v.integer_at_least("transient", transient, 0)
+    n_periods = v.integer_at_least("n_periods", n_periods, 1)
+    steps_per_period, d0, renorm_every = _check_common(steps_per_period, d0, renorm_every)
+    record = min(v.integer_at_least("record", record, 0), n_periods)
+    x0 = _state("u0", u0)
+    n = transient + n_periods
+    om = np.empty((grid.shape[0], n))
+    for i, w in enumerate(grid):
+        om[i] = mesh_frequencies(float(w), variance, n, np.random.default_rng(seed))
+    X = np.repeat(x0[None, :], grid.shape[0], axis=0)
+    coef = np.repeat(params.pack()[None, :], grid.shape[0], axis=0)
+    tab = dyn.mesh_tables(params, steps_per_period)
+    points = np.empty((grid.shape[0], record, NSTATE))
+    hist = np.empty((grid.shape[0], 0))
+    lam = _benettin_batch(
+        X, om, coef, tab, steps_per_period, transient, d0, renorm_every, points, hist
+    )
+    for i in range(grid.shape[0]):
+        _check_finite(X[i], float(grid[i]))
+    return lam, points
+
+
+def _check_finite(x: np.ndarray, omega: float) -> None:
+    if not np.all(np.isfinite(x)):
+        raise ValueError(
+            f"`omega` = {omega!r} makes the integration diverge (non-finite state); expected a "
+            "mesh frequency the RK4 step resolves (try a smaller omega or more steps_per_period)."
+        )
+
+
+def _grid(name: str, values) -> np.ndarray:
+    try:
+        arr = np.array(values, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"`{name}` must be an array of numbers, got {values!r}.") from None
+    if arr.shape[0] < 1 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"`{name}` must be a non-empty array of finite numbers > 0, got {arr!r}.")
+    return arr
