@@ -1,0 +1,187 @@
+"""Throughput of gear_env/HelicalGear-v0 in mesh periods per second (issue 4).
+
+Prints, at the env's default 128 RK4 steps per period and after compilation:
+
+- the raw kernel ``gear_env.dynamics.advance`` on one core (one call of 250 periods,
+  and one call per period, which is what an env step pays);
+- the single env with random actions (through ``gym.make``'s wrappers, and unwrapped);
+- the native vector env with 16 envs (numba prange over all threads: 2 cores here);
+- ``SyncVectorEnv`` over 16 single envs (what a user gets without the native one);
+- the SB3 adapter over the native vector env;
+
+each with its ratio to the raw kernel's one-core rate. The machine is shared, so the
+timings are interleaved: every repeat times the raw kernel right before each figure,
+and the ratio printed is the median over repeats of (figure rate / kernel rate of the
+same repeat); the best and median absolute rates are printed too. Timed steps stay
+inside one 256-step episode (no autoreset and its 200-period warm-up); the reset cost
+is printed separately. The numba compile time is measured in a fresh process with an
+empty cache.
+
+Usage: python benchmarks/bench_env.py [--steps 250] [--num-envs 16] [--repeats 7] [--no-compile]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import gymnasium as gym
+import numba
+import numpy as np
+
+import gear_env
+from gear_env import dynamics as dyn
+from gear_env.envs.sb3 import make_sb3_vec_env
+
+N_STEPS = 128  # the env's default steps_per_period
+KERNEL_PERIODS = 250  # periods per raw-kernel timing
+
+
+class Kernel:
+    """The raw one-core kernel, timed on the same state and parameters as the env."""
+
+    def __init__(self) -> None:
+        params = gear_env.ModelParams()
+        self.tab = dyn.mesh_tables(params, N_STEPS)
+        self.coef = params.pack()
+        self.x = np.zeros(14)
+        self.om = np.full(KERNEL_PERIODS, 1.2)
+        self.out = np.empty((KERNEL_PERIODS, 14))
+        self.one = np.full(1, 1.2)
+        self.out1 = np.empty((1, 14))
+        self.long_call()
+
+    def long_call(self) -> float:
+        t0 = time.perf_counter()
+        dyn.advance(self.x, self.om, self.coef, self.tab, N_STEPS, self.out)
+        return KERNEL_PERIODS / (time.perf_counter() - t0)
+
+    def per_period(self) -> float:
+        t0 = time.perf_counter()
+        for _ in range(KERNEL_PERIODS):
+            dyn.advance(self.x, self.one, self.coef, self.tab, N_STEPS, self.out1)
+        return KERNEL_PERIODS / (time.perf_counter() - t0)
+
+
+def single_runner(env, steps):
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
+    acts = acts.astype(np.float32)
+    env.reset(seed=0)
+
+    def run(r: int) -> float:
+        env.reset(seed=r)  # not timed
+        t0 = time.perf_counter()
+        for a in acts:
+            env.step(a)
+        return steps * env.unwrapped.periods_per_step / (time.perf_counter() - t0)
+
+    run(0)
+    return run
+
+
+def vector_runner(envs, steps, n, *, reset):
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
+
+    def run(r: int) -> float:
+        reset(r)  # not timed
+        t0 = time.perf_counter()
+        for a in acts:
+            envs.step(a)
+        return steps * n / (time.perf_counter() - t0)
+
+    run(0)
+    return run
+
+
+def compile_time() -> float:
+    code = (
+        "import time, numpy as np, gymnasium as gym, gear_env\n"
+        "t = time.perf_counter()\n"
+        "env = gym.make('gear_env/HelicalGear-v0', warmup_periods=1)\n"
+        "env.reset(seed=0); env.step(np.zeros(1, dtype=np.float32))\n"
+        "v = gym.make_vec('gear_env/HelicalGear-v0', num_envs=2,\n"
+        "                 vectorization_mode='vector_entry_point', warmup_periods=1)\n"
+        "v.reset(seed=0); v.step(np.zeros((2, 1), dtype=np.float32))\n"
+        "print(time.perf_counter() - t)\n"
+    )
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
+    return float(out.stdout.strip())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=250, help="agent steps per timing (<= 250)")
+    ap.add_argument("--num-envs", type=int, default=16, help="envs of the vector benchmarks")
+    ap.add_argument("--repeats", type=int, default=7, help="interleaved timings per figure")
+    ap.add_argument("--no-compile", action="store_true", help="skip the compile-time probe")
+    args = ap.parse_args()
+    n, rep = args.num_envs, args.repeats
+    steps = min(args.steps, 250)  # inside one 256-step episode
+
+    print(
+        f"gear_env bench_env: N = {N_STEPS} RK4 steps/period, numba threads = "
+        f"{numba.get_num_threads()}, os.cpu_count = {os.cpu_count()}, "
+        f"load average = {os.getloadavg()[0]:.2f}"
+    )
+    if not args.no_compile:
+        print(f"numba compile time (env + vector env, empty cache): {compile_time():.1f} s")
+
+    kernel = Kernel()
+    env = gym.make(gear_env.ENV_ID)
+    native = gym.make_vec(gear_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+    sync = gym.make_vec(gear_env.ENV_ID, num_envs=n, vectorization_mode="sync")
+    sb3 = make_sb3_vec_env(n, seed=0)
+    figures = [
+        ("raw kernel, 1 core, one call per period", lambda r: kernel.per_period()),
+        ("single env (gym.make wrappers), random actions", single_runner(env, steps)),
+        ("single env unwrapped, random actions", single_runner(env.unwrapped, steps)),
+        (f"native vector env, {n} envs, all threads",
+         vector_runner(native, steps, n, reset=lambda r: native.reset(seed=r))),
+        (f"SyncVectorEnv over {n} single envs",
+         vector_runner(sync, steps, n, reset=lambda r: sync.reset(seed=r))),
+        (f"SB3 adapter over the native vector env, {n} envs",
+         vector_runner(sb3, steps, n, reset=lambda r: sb3.reset())),
+    ]
+    kernel_rates = []
+    results = {name: ([], []) for name, _ in figures}
+    for r in range(rep):
+        for name, run in figures:
+            k = kernel.long_call()
+            kernel_rates.append(k)
+            rate = run(r)
+            results[name][0].append(rate)
+            results[name][1].append(rate / k)
+
+    width = max(len(name) for name, _ in figures) + 2
+    print(f"{'':{width}}{'periods/s best':>15}{'median':>10}{'x kernel':>10}")
+    print(f"{'raw kernel, 1 core, one call of 250 periods':{width}}"
+          f"{max(kernel_rates):15,.0f}{statistics.median(kernel_rates):10,.0f}{1.0:10.2f}")
+    for name, _ in figures:
+        rates, ratios = results[name]
+        print(f"{name:{width}}{max(rates):15,.0f}{statistics.median(rates):10,.0f}"
+              f"{statistics.median(ratios):10.2f}")
+
+    times = []
+    for r in range(rep):
+        t0 = time.perf_counter()
+        env.reset(seed=r)
+        times.append(time.perf_counter() - t0)
+    print(f"single env reset (200 warm-up periods): {1e3 * min(times):.2f} ms best, "
+          f"{1e3 * statistics.median(times):.2f} ms median")
+    print(f"raw kernel: {1e6 / statistics.median(kernel_rates):.2f} us per mesh period (median)")
+    print("targets (issue 4): single env >= 0.30 x kernel, native vector env >= 1.2 x kernel")
+    print(f"OMP_WAIT_POLICY in effect: {os.environ.get('OMP_WAIT_POLICY')} (gear_env.envs."
+          f"vector sets PASSIVE unless already set); numba layer: {numba.threading_layer()}")
+
+
+if __name__ == "__main__":
+    main()
