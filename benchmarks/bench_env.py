@@ -179,8 +179,8 @@ def main() -> None:
           f"{1e3 * statistics.median(times):.2f} ms median")
     print(f"raw kernel: {1e6 / statistics.median(kernel_rates):.2f} us per mesh period (median)")
     print("targets (issue 4): single env >= 0.30 x kernel, native vector env >= 1.2 x kernel")
-    print(f"OMP_WAIT_POLICY in effect: {os.environ.get('OMP_WAIT_POLICY')} (gear_env.envs."
-          f"vector sets PASSIVE unless already set); numba layer: {numba.threading_layer()}")
+    print(f"OMP_WAIT_POLICY in effect: {os.environ.get('OMP_WAIT_POLICY')} (importing "
+          f"gear_env sets PASSIVE unless already set); numba layer: {numba.threading_layer()}")
 
 
 if __name__ == "__main__":
