@@ -20,14 +20,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
-import sys
-import tempfile
 import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "2")  # the "2 cores"
 
 import numpy as np  # noqa: E402
+from _timing import best_of, cold_compile_seconds  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
 from gear_env import dynamics as dyn  # noqa: E402
@@ -39,17 +37,7 @@ from gear_env.params import ModelParams  # noqa: E402
 N = 256
 
 
-def best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
-
-
-def cold_compile_seconds() -> float:
-    code = (
+COMPILE_CODE = (
         "import time, numpy as np; t = time.perf_counter();"
         "from gear_env.analysis.bifurcation import bifurcation;"
         "from gear_env.analysis.lyapunov import lyapunov, lyapunov_sweep;"
@@ -60,11 +48,7 @@ def cold_compile_seconds() -> float:
         "lyapunov_sweep(omegas=[1.0], transient=0, n_periods=1, steps_per_period=8);"
         "dispersion(np.zeros((4, 2)));"
         "print(time.perf_counter() - t)"
-    )
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    return float(out.stdout.strip())
+)
 
 
 def ivp_seconds_per_period(params, omega: float, n: int) -> float:
@@ -129,7 +113,7 @@ def main() -> None:
     d_np = (time.perf_counter() - t) / 2000
     assert abs(dispersion_numpy(window) - dispersion(window)) < 1e-12
 
-    compile_s = cold_compile_seconds()
+    compile_s = cold_compile_seconds(COMPILE_CODE)
     print(f"gear_env analysis benchmark, NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']}, "
           f"N = {N} RK4 steps per mesh period, after compilation")
     print(f"{'task':58s} {'gear_env':>10s} {'solve_ivp':>11s} {'ratio':>8s}")

@@ -25,14 +25,12 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 
 import gymnasium as gym
 import numba
 import numpy as np
+from _timing import cold_compile_seconds
 
 import gear_env
 from gear_env import dynamics as dyn
@@ -98,8 +96,7 @@ def vector_runner(envs, steps, n, *, reset):
     return run
 
 
-def compile_time() -> float:
-    code = (
+COMPILE_CODE = (
         "import time, numpy as np, gymnasium as gym, gear_env\n"
         "t = time.perf_counter()\n"
         "env = gym.make('gear_env/HelicalGear-v0', warmup_periods=1)\n"
@@ -108,13 +105,7 @@ def compile_time() -> float:
         "                 vectorization_mode='vector_entry_point', warmup_periods=1)\n"
         "v.reset(seed=0); v.step(np.zeros((2, 1), dtype=np.float32))\n"
         "print(time.perf_counter() - t)\n"
-    )
-    with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-        out = subprocess.run(
-            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
-        )
-    return float(out.stdout.strip())
+)
 
 
 def main() -> None:
@@ -133,7 +124,8 @@ def main() -> None:
         f"load average = {os.getloadavg()[0]:.2f}"
     )
     if not args.no_compile:
-        print(f"numba compile time (env + vector env, empty cache): {compile_time():.1f} s")
+        compile_s = cold_compile_seconds(COMPILE_CODE)
+        print(f"numba compile time (env + vector env, empty cache): {compile_s:.1f} s")
 
     kernel = Kernel()
     env = gym.make(gear_env.ENV_ID)

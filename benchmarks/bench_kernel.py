@@ -18,15 +18,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
-import sys
-import tempfile
-import time
 
 import numpy as np
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # one core for every figure here
 
+from _timing import best_of, cold_compile_seconds  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
 from gear_env import dynamics as dyn  # noqa: E402
@@ -36,26 +33,12 @@ N = 256
 OMEGA = 1.2  # chaotic under MODEL.md's defaults: the hard case for adaptive steps
 
 
-def best_of(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
-
-
-def cold_compile_seconds() -> float:
-    code = (
-        "import time, numpy as np; t = time.perf_counter();"
-        "from gear_env import dynamics as dyn;"
-        "dyn.period_map(np.zeros(14), np.ones(1), steps_per_period=8);"
-        "print(time.perf_counter() - t)"
-    )
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
-    return float(out.stdout.strip())
+COMPILE_CODE = (
+    "import time, numpy as np; t = time.perf_counter();"
+    "from gear_env import dynamics as dyn;"
+    "dyn.period_map(np.zeros(14), np.ones(1), steps_per_period=8);"
+    "print(time.perf_counter() - t)"
+)
 
 
 def main() -> None:
@@ -103,7 +86,7 @@ def main() -> None:
     np_t = best_of(numpy_rk4, 2)
     np_rate = n_np / np_t
 
-    compile_s = cold_compile_seconds()
+    compile_s = cold_compile_seconds(COMPILE_CODE)
     step_ns = kernel / (args.periods * N) * 1e9
     print(f"gear_env kernel benchmark: ω = {OMEGA}, N = {N} RK4 steps/period, 1 core")
     print(f"{'method':42s} {'periods/s':>12s} {'µs/period':>11s} {'kernel is x faster':>19s}")
