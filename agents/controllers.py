@@ -1,0 +1,538 @@
+"""Classical chaos controllers for ``gear_env/HelicalGear-v0``, with SB3's ``predict`` protocol.
+
+Every controller has ``predict(observation, state=None, episode_start=None,
+deterministic=False) -> (actions, None)``, so ``stable_baselines3.common.evaluation.
+evaluate_policy`` and ``agents.evaluate`` score it exactly like a trained model. A batch
+of observations (n, obs_dim) gives a batch of actions (n, act_dim); one observation gives
+one action.
+
+========================  ==============================================================
+name                      what it does
+========================  ==============================================================
+``no-control``            the action that applies no control (Ω = ω0, Δξ = 0)
+``random``                uniform actions from a seeded generator
+``constant``              one given action
+``static-detuning``       model-based: the smallest constant detuning (or damping) whose
+                          finite-time Lyapunov exponent is negative, found with
+                          ``gear_env.analysis.finite_time_lyapunov`` and cached
+``max-damping``           the largest added mesh damping the env allows
+``delayed-feedback``      Pyragas control on the Poincaré samples,
+                          u = K (x13[k−p] − x13[k])
+========================  ==============================================================
+
+The controllers read only the observation (and, through the optional ``on_reset(info)``
+hook that ``agents.evaluate`` calls, the reset ``info``), decoding it with
+:class:`EnvInfo`, which takes the observation layout from the env itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from gear_env import _validate as v
+
+CONTROLLER_NAMES = (
+    "no-control",
+    "random",
+    "constant",
+    "static-detuning",
+    "max-damping",
+    "delayed-feedback",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvInfo:
+    """What a controller needs to know about one configured env.
+
+    Built by :meth:`from_env` from the env's own attributes, so the controllers follow the
+    env's observation layout and action mapping instead of copying them.
+
+    Attributes:
+        control: "frequency", "damping" or "both".
+        action_dim: 1 or 2.
+        freq_index: Index of the frequency action, or None.
+        damp_index: Index of the damping action, or None.
+        max_detuning: Relative frequency band: Ω = ω0 (1 + max_detuning a).
+        max_damping: Largest added Δξ.
+        history: Poincaré points K in the observation.
+        x13_slice: Indices of the K scaled x13 samples in the observation, oldest first.
+        x13_centre: Centring of x13 in the observation.
+        x13_scale: Scale of x13 in the observation: obs = (x13 − centre) / scale.
+        omega0_index: Index of the normalised ω0 in the observation.
+        omega0_centre: Centring of ω0 in the observation.
+        omega0_scale: Scale of ω0 in the observation.
+        omega0: The env's ω0 argument (float, range or "chaotic").
+        variance: The env's variance argument (float or list).
+        steps_per_period: RK4 steps per mesh period of the env.
+        periods_per_step: Mesh periods per agent step.
+        warmup_periods: Uncontrolled periods before the first observation.
+        episode_steps: Steps per episode (TimeLimit).
+        params: The env's ``ModelParams``.
+    """
+
+    control: str
+    action_dim: int
+    freq_index: int | None
+    damp_index: int | None
+    max_detuning: float
+    max_damping: float
+    history: int
+    x13_slice: tuple[int, ...]
+    x13_centre: float
+    x13_scale: float
+    omega0_index: int
+    omega0_centre: float
+    omega0_scale: float
+    omega0: Any
+    variance: Any
+    steps_per_period: int
+    periods_per_step: int
+    warmup_periods: int
+    episode_steps: int
+    params: Any
+
+    @classmethod
+    def from_env(cls, env) -> EnvInfo:
+        """Read the layout from a ``HelicalGearEnv`` (wrapped or not).
+
+        The observation is ``gear_env.envs._common``'s: K interleaved scaled points
+        (x13, x14), oldest first, then the last action, the normalised ω0 and D.
+        """
+        from gear_env.envs import _common as ec
+
+        u = env.unwrapped
+        cfg = _config_of(u)
+        spec = getattr(env, "spec", None)
+        steps = getattr(spec, "max_episode_steps", None) or 256
+        k, na = cfg.history, cfg.n_act
+        return cls(
+            control=cfg.control,
+            action_dim=na,
+            freq_index=0 if cfg.control in ("frequency", "both") else None,
+            damp_index={"frequency": None, "damping": 0, "both": 1}[cfg.control],
+            max_detuning=float(cfg.max_detuning),
+            max_damping=float(cfg.max_damping),
+            history=int(k),
+            x13_slice=tuple(2 * j for j in range(k)),
+            x13_centre=float(ec.OBS_CENTER[0]),
+            x13_scale=float(ec.OBS_SCALE[0]),
+            omega0_index=2 * k + na,
+            omega0_centre=float(ec.OMEGA_REF),
+            omega0_scale=float(ec.OMEGA_REF),
+            omega0=cfg.omega0,
+            variance=cfg.variance,
+            steps_per_period=int(cfg.steps_per_period),
+            periods_per_step=int(cfg.periods_per_step),
+            warmup_periods=int(cfg.warmup_periods),
+            episode_steps=int(steps),
+            params=cfg.params(),
+        )
+
+    def x13(self, obs: np.ndarray) -> np.ndarray:
+        """(n, K) raw x13 Poincaré samples from (n, obs_dim) observations, oldest first."""
+        return obs[:, list(self.x13_slice)] * self.x13_scale + self.x13_centre
+
+    def omega0_of(self, obs: np.ndarray) -> np.ndarray:
+        """(n,) nominal ω0 decoded from (n, obs_dim) observations."""
+        return obs[:, self.omega0_index] * self.omega0_scale + self.omega0_centre
+
+    def damping_action(self, delta_xi: float) -> float:
+        """The action value that sets the added damping to ``delta_xi`` (a = 2 Δξ/max − 1)."""
+        return float(np.clip(2.0 * delta_xi / self.max_damping - 1.0, -1.0, 1.0))
+
+    def neutral_action(self) -> np.ndarray:
+        """The action that applies no control: no detuning, no added damping."""
+        a = np.zeros(self.action_dim, dtype=np.float32)
+        if self.damp_index is not None:
+            a[self.damp_index] = self.damping_action(0.0)
+        return a
+
+    def fixed_variance(self) -> float:
+        """The variance a model-based controller designs for: the largest it may meet."""
+        var = self.variance
+        if isinstance(var, (list, tuple, np.ndarray)):
+            return float(max(var))
+        return float(var)
+
+
+def _config_of(env):
+    """The ``EnvConfig`` held by an unwrapped gear env."""
+    from gear_env.envs._common import EnvConfig
+
+    for name in ("config", "cfg", "_cfg", "_config"):
+        cfg = getattr(env, name, None)
+        if isinstance(cfg, EnvConfig):
+            return cfg
+    for value in vars(env).values():
+        if isinstance(value, EnvConfig):
+            return value
+    raise ValueError(f"`env` must be a gear_env HelicalGear env, got {type(env).__name__}.")
+
+
+class Controller:
+    """Base class: batching, clipping and the SB3 ``predict`` signature.
+
+    Subclasses implement ``_act(obs2d) -> (n, act_dim)``.
+    """
+
+    name = "controller"
+
+    def __init__(self, info: EnvInfo):
+        self.info = info
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new evaluation (seeded controllers reseed here)."""
+
+    def on_reset(self, reset_info: Mapping[str, Any]) -> None:
+        """Receive the env's reset ``info`` (``agents.evaluate`` calls this per episode)."""
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, None]:
+        """SB3's policy protocol.
+
+        Args:
+            observation: (obs_dim,) or (n, obs_dim).
+            state: Unused (no recurrent state).
+            episode_start: Unused; the controllers are memoryless beyond the observation.
+            deterministic: Unused except by ``random``.
+
+        Returns:
+            ``(actions, None)``, float32, inside ``Box(-1, 1)``.
+        """
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs2 = obs[None, :] if single else obs
+        act = np.clip(self._act(obs2), -1.0, 1.0).astype(np.float32)
+        return (act[0] if single else act), None
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError  # pragma: no cover - abstract
+
+    def describe(self) -> dict[str, Any]:
+        """Settings for the results page."""
+        return {"name": self.name}
+
+
+class NoControl(Controller):
+    """The action that applies no control: Ω = ω0 and Δξ = 0 (the zero action in frequency)."""
+
+    name = "no-control"
+
+    def _act(self, obs):
+        return np.broadcast_to(self.info.neutral_action(), (obs.shape[0], self.info.action_dim))
+
+
+class RandomController(Controller):
+    """Uniform actions in Box(−1, 1) from ``numpy.random.default_rng(seed)``.
+
+    ``reset(seed)`` reseeds, so an evaluation is deterministic for its seed.
+    """
+
+    name = "random"
+
+    def __init__(self, info: EnvInfo, *, seed: int = 0):
+        super().__init__(info)
+        self.seed = v.integer_at_least("seed", seed, 0)
+        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reseed the generator (``seed`` None keeps the constructor's)."""
+        self.rng = np.random.default_rng(self.seed if seed is None else seed)
+
+    def _act(self, obs):
+        return self.rng.uniform(-1.0, 1.0, size=(obs.shape[0], self.info.action_dim))
+
+
+class ConstantController(Controller):
+    """One fixed action, e.g. ``constant:-0.3`` (detune by −0.3 max_detuning)."""
+
+    name = "constant"
+
+    def __init__(self, info: EnvInfo, *, action):
+        super().__init__(info)
+        a = np.atleast_1d(np.asarray(action, dtype=np.float64))
+        if a.shape != (info.action_dim,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1):
+            raise ValueError(
+                f"`action` must be {info.action_dim} number(s) in [-1, 1], got {action!r}."
+            )
+        self.action = a.astype(np.float32)
+
+    def _act(self, obs):
+        return np.broadcast_to(self.action, (obs.shape[0], self.info.action_dim))
+
+    def describe(self):
+        """Settings for the results page."""
+        return {"name": self.name, "action": self.action.tolist()}
+
+
+class MaxDamping(Controller):
+    """The largest added mesh damping the env allows (Δξ = max_damping), no detuning."""
+
+    name = "max-damping"
+
+    def __init__(self, info: EnvInfo):
+        if info.damp_index is None:
+            raise ValueError(
+                f"`agent` 'max-damping' needs control 'damping' or 'both', got {info.control!r}."
+            )
+        super().__init__(info)
+
+    def _act(self, obs):
+        a = self.info.neutral_action()
+        a[self.info.damp_index] = 1.0
+        return np.broadcast_to(a, (obs.shape[0], self.info.action_dim))
+
+
+# ---------------------------------------------------------------- static detuning
+
+# Process-wide cache of the static-detuning search, keyed by everything it depends on.
+_STATIC_CACHE: dict[tuple, tuple[str, float, float]] = {}
+
+
+def clear_static_cache() -> None:
+    """Forget every cached static-detuning design."""
+    _STATIC_CACHE.clear()
+
+
+def static_design(
+    info: EnvInfo,
+    omega0: float,
+    variance: float,
+    *,
+    n_seeds: int = 8,
+    n_periods: int | None = None,
+    grid: int = 20,
+    seed: int = 12_345,
+) -> tuple[str, float, float]:
+    """The smallest constant detuning or damping that makes the motion regular.
+
+    ``static_design(info, ω0, variance; n_seeds=8, n_periods=episode, grid=20, seed)
+    -> (kind, action_value, exponent)``
+
+    For each candidate, in order of increasing effort (|a| = 0, 1/grid, 2/grid, ... 1,
+    the negative detuning first at equal size), the motion is warmed up uncontrolled for
+    ``warmup_periods`` at ω0, as in the env, and then run for ``n_periods`` at the
+    candidate, and ``gear_env.analysis.finite_time_lyapunov`` gives the exponent along it.
+    The first candidate whose exponent is negative for every one of ``n_seeds`` noise
+    realisations (seeds ``seed + j``, never an evaluation seed) is returned. The search
+    covers the detuning for control "frequency", the damping for "damping", and both for
+    "both", where the one with the smaller effort (a²) wins.
+
+    Results are cached per (model, ω0, variance, band, steps) for the process.
+
+    Returns:
+        ``(kind, value, exponent)``: kind "frequency" or "damping"; ``value`` is the
+        action component; ``exponent`` is the worst of the seeds' exponents. If nothing in
+        the band is regular, the candidate with the smallest worst-case exponent.
+    """
+    from gear_env import dynamics as dyn
+    from gear_env.analysis.lyapunov import finite_time_lyapunov
+    from gear_env.noise import draw_delta_omega
+
+    omega0 = v.positive("omega0", omega0)
+    variance = v.nonnegative("variance", variance)
+    n_periods = int(n_periods or info.episode_steps * info.periods_per_step)
+    key = (info.control, info.params, round(omega0, 6), variance, info.max_detuning,
+           info.max_damping, info.steps_per_period, info.warmup_periods, n_periods, n_seeds,
+           grid, seed)
+    if key in _STATIC_CACHE:
+        return _STATIC_CACHE[key]
+
+    starts, streams = [], []
+    n = info.steps_per_period
+    for j in range(n_seeds):
+        rng = np.random.default_rng(seed + j)
+        warm = omega0 + draw_delta_omega(rng, omega0, variance, info.warmup_periods)
+        x = np.zeros(14)
+        if info.warmup_periods > 0:
+            x = dyn.period_map(x, warm, params=info.params, steps_per_period=n)[-1]
+        starts.append(x)
+        streams.append(rng.bit_generator.state)  # every candidate continues this stream
+
+    def worst_exponent(omega: float, dxi: float) -> float:
+        worst = -math.inf
+        for j in range(n_seeds):
+            # Common random numbers: every candidate sees the same Δω stream (MODEL.md's
+            # iid N(0, variance) with the redraw below 0.05 ω), continued after warm-up.
+            rng = np.random.default_rng()
+            rng.bit_generator.state = streams[j]
+            om = omega + draw_delta_omega(rng, omega, variance, n_periods)
+            d = None if dxi == 0.0 else np.full(n_periods, dxi)
+            if not np.all(np.isfinite(starts[j])):
+                return math.inf  # the uncontrolled warm-up itself blew up
+            try:
+                lam = finite_time_lyapunov(starts[j], om, params=info.params,
+                                           steps_per_period=n, delta_xi=d)
+            except ValueError:  # the candidate's run left the finite region
+                lam = math.inf
+            worst = max(worst, lam if math.isfinite(lam) else math.inf)
+            if worst >= 0.0:
+                break  # already not regular for one realisation
+        return worst
+
+    candidates: list[tuple[float, str, float]] = []  # (effort a², kind, action value)
+    steps = np.arange(grid + 1) / grid
+    if info.freq_index is not None:
+        for s in steps:
+            for a in ((-s, s) if s > 0 else (0.0,)):
+                candidates.append((a * a, "frequency", float(a)))
+    if info.damp_index is not None:
+        # s = 0 is "no control"; with a frequency channel too it is already listed there.
+        for s in steps[1:] if info.freq_index is not None else steps:
+            candidates.append((s * s, "damping", float(s)))
+    candidates.sort(key=lambda c: (c[0], c[1] != "damping", c[2]))
+
+    best: tuple[str, float, float] | None = None
+    for _, kind, a in candidates:
+        if kind == "frequency":
+            lam = worst_exponent(omega0 * (1.0 + info.max_detuning * a), 0.0)
+            value = a
+        else:
+            lam = worst_exponent(omega0, a * info.max_damping)
+            value = info.damping_action(a * info.max_damping)
+        if best is None or lam < best[2]:
+            best = (kind, value, lam)
+        if lam < 0.0:
+            best = (kind, value, lam)
+            break
+    assert best is not None
+    _STATIC_CACHE[key] = best
+    return best
+
+
+class StaticDetuning(Controller):
+    """Model-based baseline: the smallest constant detuning (or damping) that regularises.
+
+    At every step it decodes ω0 from the observation, takes the variance from the reset
+    info (``on_reset``; else the largest the env may sample), and looks up
+    :func:`static_design` for ω0 rounded to ``omega_step`` (default 0.005), so that the
+    number of cached searches stays bounded. Within a constant-ω0 episode that is one
+    design; under the "run-up" scenario the detuning follows the ramp.
+
+    This is the baseline an engineer would pick first: move the operating point out of
+    the chaotic window, then hold it.
+    """
+
+    name = "static-detuning"
+
+    def __init__(self, info: EnvInfo, *, omega_step: float = 0.005, n_seeds: int = 8,
+                 grid: int = 20):
+        super().__init__(info)
+        self.omega_step = v.positive("omega_step", omega_step)
+        self.n_seeds = v.integer_at_least("n_seeds", n_seeds, 1)
+        self.grid = v.integer_at_least("grid", grid, 1)
+        self.variance = info.fixed_variance()
+        self.designs: dict[float, tuple[str, float, float]] = {}
+
+    def on_reset(self, reset_info):
+        """Use the episode's variance when the env reports it."""
+        if "variance" in reset_info:
+            self.variance = float(reset_info["variance"])
+
+    def design(self, omega0: float) -> tuple[str, float, float]:
+        """``static_design`` at ``omega0`` rounded to ``omega_step``."""
+        w = round(round(float(omega0) / self.omega_step) * self.omega_step, 10)
+        w = max(w, self.omega_step)  # the observation clips ω0 into (0, 2]
+        return static_design(self.info, w, self.variance, n_seeds=self.n_seeds, grid=self.grid)
+
+    def _act(self, obs):
+        out = np.empty((obs.shape[0], self.info.action_dim))
+        omegas = self.info.omega0_of(obs)
+        for i, w in enumerate(omegas):
+            kind, value, lam = self.design(w)
+            self.designs[float(w)] = (kind, value, lam)
+            a = self.info.neutral_action().astype(np.float64)
+            a[self.info.freq_index if kind == "frequency" else self.info.damp_index] = value
+            out[i] = a
+        return out
+
+    def describe(self):
+        """Settings for the results page."""
+        return {"name": self.name, "omega_step": self.omega_step, "n_seeds": self.n_seeds,
+                "grid": self.grid}
+
+
+# ---------------------------------------------------------------- delayed feedback
+
+
+class DelayedFeedback(Controller):
+    """Pyragas delayed feedback on the Poincaré samples: u = K (x13[k−p] − x13[k]).
+
+    ``x13[k]`` is the newest Poincaré sample in the observation and ``x13[k−p]`` the one
+    ``p`` samples earlier (``p < history``). For control "frequency" the detuning action
+    is a = clip(u, −1, 1); for "damping", where the damper can only add damping, the
+    action is the damping level |u| (clipped to [0, 1], i.e. Δξ = |u| max_damping); for
+    "both" the frequency channel takes u and the damping channel stays off.
+
+    On a period-p orbit x13[k−p] = x13[k], so the control vanishes once the orbit is
+    held: that is why Pyragas control is cheap. It vanishes only if the delay matches the
+    orbit's period and the orbit is undisturbed; with a detuned delay, or under the
+    stochastic Δω, the signal stays finite (``agents.benchmark`` reports its residual).
+
+    Args:
+        info: The env.
+        gain: K, in action units per unit of x13 (half backlash). Tuned by
+            ``agents.benchmark.tune_delayed_feedback``.
+        delay: p, in Poincaré samples.
+    """
+
+    name = "delayed-feedback"
+
+    def __init__(self, info: EnvInfo, *, gain: float = 0.5, delay: int = 1):
+        super().__init__(info)
+        self.gain = v.finite("gain", gain)
+        self.delay = v.integer_at_least("delay", delay, 1)
+        if self.delay >= info.history:
+            raise ValueError(
+                f"`delay` must be smaller than the env's history {info.history}, got {delay!r}."
+            )
+
+    def _act(self, obs):
+        x = self.info.x13(obs)
+        u = self.gain * (x[:, -1 - self.delay] - x[:, -1])
+        out = np.broadcast_to(self.info.neutral_action(), (obs.shape[0], self.info.action_dim))
+        out = np.array(out, dtype=np.float64)
+        if self.info.freq_index is not None:
+            out[:, self.info.freq_index] = u
+        else:
+            out[:, self.info.damp_index] = 2.0 * np.clip(np.abs(u), 0.0, 1.0) - 1.0
+        return out
+
+    def describe(self):
+        """Settings for the results page."""
+        return {"name": self.name, "gain": self.gain, "delay": self.delay}
+
+
+def make_controller(name: str, info: EnvInfo, **options) -> Controller:
+    """Build a classical controller by its CLI name.
+
+    Args:
+        name: One of ``CONTROLLER_NAMES``.
+        info: The env, as :class:`EnvInfo`.
+        **options: Keyword options of the class (``seed``, ``action``, ``gain``,
+            ``delay``, ...).
+
+    Returns:
+        The controller.
+    """
+    v.choice("agent", name, CONTROLLER_NAMES)
+    cls = {
+        "no-control": NoControl,
+        "random": RandomController,
+        "constant": ConstantController,
+        "static-detuning": StaticDetuning,
+        "max-damping": MaxDamping,
+        "delayed-feedback": DelayedFeedback,
+    }[name]
+    return cls(info, **options)

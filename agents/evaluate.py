@@ -1,0 +1,486 @@
+"""One evaluation protocol for trained models and classical controllers alike.
+
+    python -m agents.evaluate --agent {no-control,random,static-detuning,max-damping,
+        delayed-feedback,constant:A,sb3:DIR} --env gear_env/HelicalGear-v0
+        [--env-kwargs omega0=1.2 variance=0.00522 ...] --episodes N --seed S [--json]
+        [--plot out.png]
+
+Episode i is ``env.reset(seed=S + i)``, so an evaluation is deterministic for its seed;
+the default seed (``agents._common.HELD_OUT_SEED``) is far from every training seed.
+Each episode records the state at the end of warm-up (the reset info), the mesh
+frequencies Ω_k actually applied and the added damping Δξ_k of every period. From
+those, ``gear_env.analysis.finite_time_lyapunov`` follows a twin trajectory under the
+same noise and the same actions over the controlled part of the episode; its exponent
+λ is the episode's ``lyapunov``, and the episode counts as regular when λ < 0.
+
+With ``--json`` the last line of stdout is one JSON object::
+
+    {"mean_return", "std_return", "regular_fraction", "mean_lyapunov", "mean_effort",
+     "mean_dispersion", "episodes", ...}
+
+``mean_effort`` is the mean of the env's ``info["effort"]`` over all steps,
+``mean_dispersion`` the mean of ``info["dispersion"]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import pickle
+import re
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents._common import DEFAULT_ENV_ID, HELD_OUT_SEED, make_env, parse_env_kwargs
+from agents.controllers import CONTROLLER_NAMES, EnvInfo, make_controller
+from gear_env import _validate as v
+
+# Env keywords that define a model's observation and action; an ``sb3:DIR`` agent is
+# evaluated with its training values of these unless ``--env-kwargs`` says otherwise.
+MODEL_KEYS = ("control", "history", "periods_per_step", "steps_per_period", "max_detuning",
+              "max_damping", "dispersion_window")
+
+JSON_KEYS = (
+    "mean_return",
+    "std_return",
+    "regular_fraction",
+    "mean_lyapunov",
+    "mean_effort",
+    "mean_dispersion",
+    "episodes",
+)
+
+
+class SB3Agent:
+    """A trained SB3 model from a ``train.py`` directory, with its VecNormalize statistics.
+
+    ``predict`` normalises the observation the way the training env did (when
+    ``vecnormalize.pkl`` exists) and calls the model's ``predict``.
+
+    Args:
+        path: A run directory (``model.zip``, optional ``vecnormalize.pkl``,
+            ``config.yml``), its ``best/`` subdirectory, or a model zip.
+    """
+
+    name = "sb3"
+
+    def __init__(self, path: str | os.PathLike):
+        import yaml
+
+        from agents.training import algo_class
+
+        p = Path(path)
+        zip_path = p if p.suffix == ".zip" else p / "model.zip"
+        if not zip_path.is_file():
+            best = p / "best" / "best_model.zip"
+            zip_path = best if best.is_file() else zip_path
+        if not zip_path.is_file():
+            raise ValueError(f"`--agent sb3:DIR` needs DIR/model.zip, got {str(path)!r}.")
+        run_dir = zip_path.parent  # DIR, DIR/best or DIR/checkpoints
+        cfg_file = run_dir / "config.yml"
+        if not cfg_file.is_file() and (run_dir.parent / "config.yml").is_file():
+            cfg_file = run_dir.parent / "config.yml"
+        self.config: dict[str, Any] = {}
+        if cfg_file.is_file():
+            with open(cfg_file) as fh:
+                self.config = yaml.safe_load(fh) or {}
+        algo = self.config.get("algo")
+        if algo is None:
+            raise ValueError(f"`--agent sb3:DIR` needs DIR/config.yml (from train.py), got {str(path)!r}.")
+        self.model = algo_class(algo).load(str(zip_path), device="cpu")
+        self.obs_norm = None
+        vn = run_dir / "vecnormalize.pkl"
+        m = re.fullmatch(r"model_(\d+)_steps\.zip", zip_path.name)
+        if m:  # a CheckpointCallback checkpoint: its own statistics
+            vn = zip_path.parent / f"model_vecnormalize_{m.group(1)}_steps.pkl"
+        if vn.is_file():
+            with open(vn, "rb") as fh:
+                self.obs_norm = pickle.load(fh)  # VecNormalize without its venv
+        self.path = zip_path
+        self.name = f"sb3:{algo}"
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to reset: the policy is deterministic given the observation."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """SB3's protocol, on raw env observations."""
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.obs_norm is not None and self.obs_norm.norm_obs:
+            obs = self.obs_norm.normalize_obs(obs)
+        return self.model.predict(obs, state=state, episode_start=episode_start,
+                                  deterministic=deterministic)
+
+    def describe(self) -> dict[str, Any]:
+        """Settings for the results page."""
+        return {"name": self.name, "path": str(self.path)}
+
+
+def parse_agent(spec: str, env, **options):
+    """Build the agent named by ``--agent`` for ``env``.
+
+    Args:
+        spec: A controller name, ``constant:A[,B]`` or ``sb3:DIR``.
+        env: The evaluation env (its layout configures the controllers).
+        **options: Controller options (``gain``, ``delay``, ``seed``).
+
+    Returns:
+        An object with SB3's ``predict`` protocol.
+    """
+    spec = str(spec)
+    if spec.startswith("sb3:"):
+        return SB3Agent(spec[4:])
+    info = EnvInfo.from_env(env)
+    if spec.startswith("constant:"):
+        try:
+            action = [float(s) for s in spec[len("constant:"):].split(",")]
+        except ValueError:
+            raise ValueError(f"`--agent` constant:A needs numbers, got {spec!r}.") from None
+        return make_controller("constant", info, action=action)
+    if spec not in CONTROLLER_NAMES or spec == "constant":
+        names = ", ".join(n for n in CONTROLLER_NAMES if n != "constant")
+        raise ValueError(f"`--agent` must be one of {names}, constant:A or sb3:DIR, got {spec!r}.")
+    allowed = {"random": ("seed",), "delayed-feedback": ("gain", "delay")}.get(spec, ())
+    return make_controller(spec, info, **{k: x for k, x in options.items() if k in allowed})
+
+
+@dataclasses.dataclass(frozen=True)
+class Episode:
+    """One evaluated episode.
+
+    Attributes:
+        seed: Its reset seed.
+        ret: Undiscounted return.
+        length: Steps.
+        lyapunov: Finite-time largest exponent of the controlled part (twin trajectory,
+            same noise, same actions), per unit nondimensional time; NaN if it diverged.
+        effort: Mean of ``info["effort"]``.
+        dispersion: Mean of ``info["dispersion"]``.
+        diverged: Whether the env terminated on divergence.
+        x0: (14,) state at the end of warm-up.
+        omegas: (P,) applied Ω_k.
+        delta_xi: (P,) added damping per period.
+        omega0: (P,) nominal ω0 per period.
+        delta_omega: (P,) the noise Δω_k.
+        actions: (steps, act_dim).
+    """
+
+    seed: int
+    ret: float
+    length: int
+    lyapunov: float
+    effort: float
+    dispersion: float
+    diverged: bool
+    x0: np.ndarray
+    omegas: np.ndarray
+    delta_xi: np.ndarray
+    omega0: np.ndarray
+    delta_omega: np.ndarray
+    actions: np.ndarray
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluationResult:
+    """Scores of one agent over ``episodes`` seeded episodes.
+
+    Attributes:
+        mean_return: Mean undiscounted return.
+        std_return: Its standard deviation (population).
+        regular_fraction: Fraction of episodes with λ < 0.
+        mean_lyapunov: Mean λ over the episodes that did not diverge (None if all did).
+        mean_effort: Mean of the env's effort term over all steps.
+        mean_dispersion: Mean of the env's dispersion over all steps.
+        episodes: Number of episodes.
+        seed: Seed of the first episode.
+        agent: The agent's description.
+        per_episode: The episodes.
+    """
+
+    mean_return: float
+    std_return: float
+    regular_fraction: float
+    mean_lyapunov: float | None
+    mean_effort: float
+    mean_dispersion: float
+    episodes: int
+    seed: int
+    agent: Mapping[str, Any]
+    per_episode: tuple[Episode, ...] = dataclasses.field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON summary (``JSON_KEYS`` first, then seed, agent and per-episode λ)."""
+        return {
+            "mean_return": self.mean_return,
+            "std_return": self.std_return,
+            "regular_fraction": self.regular_fraction,
+            "mean_lyapunov": self.mean_lyapunov,
+            "mean_effort": self.mean_effort,
+            "mean_dispersion": self.mean_dispersion,
+            "episodes": self.episodes,
+            "seed": self.seed,
+            "agent": dict(self.agent),
+            "lyapunov": [None if math.isnan(e.lyapunov) else e.lyapunov for e in self.per_episode],
+            "diverged": sum(e.diverged for e in self.per_episode),
+        }
+
+
+def _reset_agent(agent, seed: int, reset_info: Mapping[str, Any]) -> None:
+    if hasattr(agent, "reset"):
+        agent.reset(seed)
+    if hasattr(agent, "on_reset"):
+        agent.on_reset(reset_info)
+
+
+def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode:
+    """Roll one episode of ``agent`` in ``env`` from ``reset(seed=seed)`` and score it."""
+    from gear_env.analysis.lyapunov import finite_time_lyapunov
+
+    u = env.unwrapped
+    obs, info = env.reset(seed=seed)
+    _reset_agent(agent, seed, info)
+    x0 = np.array(info["state"], dtype=np.float64)
+    ret, length, diverged = 0.0, 0, False
+    omegas, dxis, om0, dom, efforts, disps, actions = [], [], [], [], [], [], []
+    ppstep = int(u.periods_per_step)
+    while True:
+        action, _ = agent.predict(obs, deterministic=deterministic)
+        obs, reward, terminated, truncated, info = env.step(action)
+        ret += float(reward)
+        length += 1
+        actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
+        omegas.append(np.asarray(info["mesh_frequencies"], dtype=np.float64).reshape(-1))
+        dxis.append(np.broadcast_to(np.asarray(info["delta_xi"], dtype=np.float64).reshape(-1),
+                                    (ppstep,)))
+        om0.append(np.broadcast_to(np.asarray(info["omega0"], dtype=np.float64).reshape(-1),
+                                   (ppstep,)))
+        dom.append(np.asarray(info["delta_omega"], dtype=np.float64).reshape(-1))
+        efforts.append(float(info["effort"]))
+        disps.append(float(info["dispersion"]))
+        if terminated or truncated:
+            diverged = bool(info.get("diverged", False))
+            break
+    om = np.concatenate(omegas)
+    dxi = np.concatenate(dxis)
+    if diverged:
+        lam = math.nan
+    else:
+        lam = finite_time_lyapunov(
+            x0, om, params=u.params, steps_per_period=int(u.steps_per_period),
+            delta_xi=dxi if np.any(dxi > 0) else None,
+        )
+    return Episode(
+        seed=seed, ret=ret, length=length, lyapunov=float(lam),
+        effort=float(np.mean(efforts)), dispersion=float(np.mean(disps)), diverged=diverged,
+        x0=x0, omegas=om, delta_xi=dxi, omega0=np.concatenate(om0),
+        delta_omega=np.concatenate(dom), actions=np.array(actions),
+    )
+
+
+def evaluate(
+    agent,
+    *,
+    env=None,
+    env_id: str = DEFAULT_ENV_ID,
+    env_kwargs: Mapping[str, Any] | None = None,
+    episodes: int = 10,
+    seed: int = HELD_OUT_SEED,
+    deterministic: bool = True,
+    progress: bool = False,
+) -> EvaluationResult:
+    """Score ``agent`` over ``episodes`` seeded episodes.
+
+    ``evaluate(agent; env=None, env_id, env_kwargs, episodes=10, seed=HELD_OUT_SEED)
+    -> EvaluationResult``
+
+    Args:
+        agent: Anything with SB3's ``predict``; a controller name or ``sb3:DIR`` string
+            is built with :func:`parse_agent`.
+        env: An env to use; built from ``env_id`` and ``env_kwargs`` if None.
+        env_id: Gymnasium id.
+        env_kwargs: Env keywords.
+        episodes: Number of episodes; episode i uses seed ``seed + i``.
+        seed: First seed (held out from training by default).
+        deterministic: Passed to ``predict``.
+        progress: Show a tqdm bar.
+
+    Returns:
+        The :class:`EvaluationResult`.
+    """
+    episodes = v.integer_at_least("episodes", episodes, 1)
+    seed = v.integer_at_least("seed", seed, 0)
+    own_env = env is None
+    if own_env:
+        env = make_env(env_id, env_kwargs)
+    if isinstance(agent, str):
+        agent = parse_agent(agent, env)
+    from tqdm.auto import tqdm
+
+    eps = []
+    for i in tqdm(range(episodes), desc="evaluate", disable=not progress, leave=False):
+        eps.append(run_episode(agent, env, seed + i, deterministic=deterministic))
+    if own_env:
+        env.close()
+    rets = np.array([e.ret for e in eps])
+    lams = np.array([e.lyapunov for e in eps])
+    finite = lams[np.isfinite(lams)]
+    describe = agent.describe() if hasattr(agent, "describe") else {"name": type(agent).__name__}
+    return EvaluationResult(
+        mean_return=float(rets.mean()),
+        std_return=float(rets.std()),
+        regular_fraction=float(np.mean([np.isfinite(x) and x < 0.0 for x in lams])),
+        mean_lyapunov=float(finite.mean()) if finite.size else None,
+        mean_effort=float(np.mean([e.effort for e in eps])),
+        mean_dispersion=float(np.mean([e.dispersion for e in eps])),
+        episodes=episodes,
+        seed=seed,
+        agent=describe,
+        per_episode=tuple(eps),
+    )
+
+
+def _episode_history(x0, omegas, delta_xi, params, steps_per_period):
+    """Dense x13 history and Poincaré points over the recorded periods (kernel calls)."""
+    from gear_env import dynamics as dyn
+
+    n = int(steps_per_period)
+    x = np.array(x0, dtype=np.float64)
+    taus, xs, pts = [], [], []
+    t0 = 0.0
+    # Δξ may change every period, so the history is built period by period.
+    for k in range(omegas.shape[0]):
+        p = params.replace(delta_xi=float(delta_xi[k])) if delta_xi[k] else params
+        tau, X = dyn.time_history(x, omegas[k:k + 1], params=p, steps_per_period=n)
+        taus.append(tau[:-1] + t0)
+        xs.append(X[:-1, dyn.X13])
+        t0 += tau[-1]
+        x = X[-1].copy()
+        pts.append(x[[dyn.X13, dyn.X14]])
+    return np.concatenate(taus), np.concatenate(xs), np.array(pts)
+
+
+def plot_episode(episode: Episode, params, steps_per_period: int, path, *, title: str = ""):
+    """Figure: Poincaré points and x13 with and without the agent, from the same noise.
+
+    The uncontrolled twin starts from the same warm-up state and sees the same Δω_k
+    around the nominal ω0, without the agent's detuning or damping.
+
+    Args:
+        episode: A recorded :class:`Episode`.
+        params: The env's ``ModelParams``.
+        steps_per_period: RK4 steps per period.
+        path: Output PNG.
+        title: Figure title.
+
+    Returns:
+        The path written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    free_om = episode.omega0 + episode.delta_omega
+    zero = np.zeros_like(free_om)
+    t_c, x_c, p_c = _episode_history(episode.x0, episode.omegas, episode.delta_xi, params,
+                                     steps_per_period)
+    t_f, x_f, p_f = _episode_history(episode.x0, free_om, zero, params, steps_per_period)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax = axes[0]
+    ax.plot(p_f[:, 0], p_f[:, 1], ".", ms=3, color="tab:red", alpha=0.6, label="without agent")
+    ax.plot(p_c[:, 0], p_c[:, 1], ".", ms=4, color="tab:blue", label="with agent")
+    ax.set_xlabel("x13 (Poincaré, θ ≡ 0)")
+    ax.set_ylabel("x14")
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title("Poincaré points")
+    ax = axes[1]
+    last = min(40, episode.omegas.shape[0]) * int(steps_per_period)
+    ax.plot(t_f[-last:], x_f[-last:], color="tab:red", lw=0.8, alpha=0.7, label="without agent")
+    ax.plot(t_c[-last:], x_c[-last:], color="tab:blue", lw=0.8, label="with agent")
+    ax.set_xlabel("τ")
+    ax.set_ylabel("x13")
+    ax.set_title("x13, last 40 mesh periods")
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return Path(path)
+
+
+def build_parser():
+    """The ``python -m agents.evaluate`` argument parser."""
+    import argparse
+
+    names = ", ".join(n for n in CONTROLLER_NAMES if n != "constant")
+    p = argparse.ArgumentParser(
+        prog="python -m agents.evaluate",
+        description="Score a trained SB3 model or a classical controller on "
+        "gear_env/HelicalGear-v0 over seeded, held-out episodes.",
+    )
+    p.add_argument("--agent", required=True, help=f"{names}, constant:A[,B] or sb3:DIR")
+    p.add_argument("--env", default=DEFAULT_ENV_ID, help="Gymnasium env id")
+    p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="env keywords, e.g. omega0=1.2 variance=0.00522 control=damping")
+    p.add_argument("--episodes", type=int, default=10, help="episodes (default 10)")
+    p.add_argument("--seed", type=int, default=HELD_OUT_SEED,
+                   help=f"first episode seed (default {HELD_OUT_SEED}, held out from training)")
+    p.add_argument("--gain", type=float, default=None, help="delayed-feedback gain K")
+    p.add_argument("--delay", type=int, default=None, help="delayed-feedback delay p")
+    p.add_argument("--stochastic", action="store_true",
+                   help="sample SB3 actions instead of the deterministic policy")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as one JSON object on the last line")
+    p.add_argument("--plot", default=None, metavar="OUT.png",
+                   help="figure of the first episode with and without the agent")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m agents.evaluate``."""
+    args = build_parser().parse_args(argv)
+    try:
+        from agents._common import check_env_id
+
+        check_env_id(args.env)
+        env_kwargs = parse_env_kwargs(args.env_kwargs)
+        if str(args.agent).startswith("sb3:"):
+            # The model only makes sense on the observation and action it was trained on.
+            trained = SB3Agent(args.agent[4:]).config.get("env_kwargs") or {}
+            env_kwargs = {**{k: x for k, x in trained.items() if k in MODEL_KEYS}, **env_kwargs}
+        episodes = v.integer_at_least("--episodes", args.episodes, 1)
+        seed = v.integer_at_least("--seed", args.seed, 0)
+        env = make_env(args.env, env_kwargs)
+        options = {k: getattr(args, k) for k in ("gain", "delay") if getattr(args, k) is not None}
+        agent = parse_agent(args.agent, env, **options)
+        result = evaluate(agent, env=env, episodes=episodes, seed=seed,
+                          deterministic=not args.stochastic,
+                          progress=not args.no_progress and sys.stderr.isatty())
+        if args.plot:
+            u = env.unwrapped
+            plot_episode(result.per_episode[0], u.params, u.steps_per_period, args.plot,
+                         title=f"{args.agent} at {env_kwargs or 'env defaults'}, seed {seed}")
+    except ValueError as exc:
+        print(f"agents.evaluate: error: {exc}", file=sys.stderr)
+        return 2
+    summary = result.to_dict()
+    if args.plot:
+        print(f"figure: {args.plot}")
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        for key in JSON_KEYS:
+            print(f"{key:>17}: {summary[key]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

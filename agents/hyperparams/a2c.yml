@@ -1,0 +1,22 @@
+# A2C for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format (see ppo.yml).
+gear_env/HelicalGear-v0:
+  n_envs: 16
+  n_timesteps: !!float 2e5
+  policy: 'MlpPolicy'
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  n_steps: 16
+  gamma: 0.95
+  gae_lambda: 0.9
+  learning_rate: lin_7e-4
+  ent_coef: 0.0
+  vf_coef: 0.4
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
+  # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
+  # with the effort weighted 0.3 (agents/rewards.py: the dispersion reward alone hardly
+  # separates regular from chaotic motion at variance 0.00522). Tuned for PPO at the
+  # default case; see docs/results/RESULTS.md.
+  vec_env_wrapper:
+    - agents.rewards.LyapunovReward:
+        lyapunov_weight: 4.0
+        effort_weight: 0.3

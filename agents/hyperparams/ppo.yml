@@ -1,0 +1,28 @@
+# PPO for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format:
+#   python train.py --algo ppo --env gear_env/HelicalGear-v0 --out runs/ppo
+#   rl_zoo3 train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
+#       -conf agents/hyperparams/ppo.yml
+# n_timesteps is the default budget (see docs/results/RESULTS.md for its wall time).
+gear_env/HelicalGear-v0:
+  n_envs: 16
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  normalize: "dict(norm_obs=True, norm_reward=True)"
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.95
+  gae_lambda: 0.9
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  max_grad_norm: 0.5
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
+  # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
+  # with the effort weighted 0.3 (agents/rewards.py: the dispersion reward alone hardly
+  # separates regular from chaotic motion at variance 0.00522). Tuned for PPO at the
+  # default case; see docs/results/RESULTS.md.
+  vec_env_wrapper:
+    - agents.rewards.LyapunovReward:
+        lyapunov_weight: 4.0
+        effort_weight: 0.3

@@ -1,0 +1,25 @@
+# SAC for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format (see ppo.yml).
+# Off-policy updates dominate the cost on CPU, hence the modest budget.
+gear_env/HelicalGear-v0:
+  n_envs: 4
+  n_timesteps: !!float 4e4
+  policy: 'MlpPolicy'
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 2000
+  gamma: 0.95
+  tau: 0.02
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
+  # with the effort weighted 0.3 (agents/rewards.py: the dispersion reward alone hardly
+  # separates regular from chaotic motion at variance 0.00522). Tuned for PPO at the
+  # default case; see docs/results/RESULTS.md.
+  vec_env_wrapper:
+    - agents.rewards.LyapunovReward:
+        lyapunov_weight: 4.0
+        effort_weight: 0.3

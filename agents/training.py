@@ -1,0 +1,559 @@
+"""SB3 training for ``gear_env/HelicalGear-v0``: hyperparameters, env, callbacks, resume.
+
+``train(...)`` is the whole of ``train.py``. It reads the algorithm's entry from
+``agents/hyperparams/<algo>.yml`` (rl-baselines3-zoo format, keyed by env id, so that
+``rl_zoo3 train --gym-packages gear_env -c agents/hyperparams/ppo.yml`` reads the same
+numbers), trains on the native vector env through its SB3 adapter, and writes::
+
+    DIR/model.zip            the final model
+    DIR/vecnormalize.pkl     the VecNormalize statistics, when the entry sets ``normalize``
+    DIR/config.yml           the merged hyperparameters, env kwargs, seed and versions
+    DIR/best/                EvalCallback's best model (and its vecnormalize.pkl)
+    DIR/checkpoints/         CheckpointCallback's models (+ vecnormalize / replay buffer)
+    DIR/eval/evaluations.npz EvalCallback's learning curve
+    DIR/tb/                  TensorBoard logs
+
+``train(..., resume=True)`` continues from the newest checkpoint in ``DIR/checkpoints``
+up to the same total budget.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import re
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from agents._common import (
+    ALGOS,
+    DEFAULT_ENV_ID,
+    TRAIN_EVAL_SEED_OFFSET,
+    check_env_id,
+    check_env_kwargs,
+)
+from gear_env import _validate as v
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+
+# Keys of a zoo entry that are not constructor arguments of the SB3 algorithm.
+_META_KEYS = (
+    "n_timesteps",
+    "n_envs",
+    "normalize",
+    "env_kwargs",
+    "noise_type",
+    "noise_std",
+    "policy",
+    "eval_freq",
+    "eval_episodes",
+    "save_freq",
+    "vec_env_wrapper",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainResult:
+    """Where one training run put its files, and how long it took.
+
+    Attributes:
+        out: The run directory.
+        model_path: ``out/model.zip``.
+        vecnormalize_path: ``out/vecnormalize.pkl``, or None without normalisation.
+        config_path: ``out/config.yml``.
+        best_dir: ``out/best``.
+        eval_log: ``out/eval/evaluations.npz`` (EvalCallback's curve), or None.
+        tensorboard_dir: ``out/tb``.
+        num_timesteps: Environment steps the model has seen in total.
+        train_seconds: Wall time of ``model.learn`` in this call.
+        resumed_from: The checkpoint this run continued from, or None.
+    """
+
+    out: Path
+    model_path: Path
+    vecnormalize_path: Path | None
+    config_path: Path
+    best_dir: Path
+    eval_log: Path | None
+    tensorboard_dir: Path
+    num_timesteps: int
+    train_seconds: float
+    resumed_from: Path | None
+
+
+def algo_class(algo: str):
+    """The SB3 class of ``algo`` ("ppo", "sac", "td3" or "a2c")."""
+    import stable_baselines3 as sb3
+
+    v.choice("algo", algo, ALGOS)
+    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3, "a2c": sb3.A2C}[algo]
+
+
+def load_hyperparams(
+    algo: str, env_id: str = DEFAULT_ENV_ID, *, path: str | os.PathLike | None = None
+) -> dict[str, Any]:
+    """Read the zoo entry of ``env_id`` from ``agents/hyperparams/<algo>.yml``.
+
+    Args:
+        algo: One of ``ALGOS``.
+        env_id: The key of the entry.
+        path: Another yml file in the same format.
+
+    Returns:
+        The raw entry (strings such as ``lin_3e-4`` and ``dict(net_arch=[64])`` kept).
+    """
+    v.choice("algo", algo, ALGOS)
+    file = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
+    if not file.is_file():
+        raise ValueError(f"`hyperparams` must be an existing yml file, got {str(file)!r}.")
+    with open(file) as fh:
+        table = yaml.safe_load(fh) or {}
+    if env_id in table:
+        return dict(table[env_id])
+    if "default" in table:
+        return dict(table["default"])
+    raise ValueError(
+        f"`env` must have an entry in {file.name}, got {env_id!r} (entries: {', '.join(table)})."
+    )
+
+
+def _schedule(name: str, value: Any):
+    """Zoo schedules: ``lin_X`` decays linearly from X to 0; a number is constant."""
+    if isinstance(value, str):
+        m = re.fullmatch(r"lin_([0-9.eE+-]+)", value.strip())
+        if m is None:
+            raise ValueError(f"`{name}` must be a number or 'lin_<number>', got {value!r}.")
+        start = float(m.group(1))
+        return lambda progress_remaining: progress_remaining * start
+    return float(value)
+
+
+def _eval_python(name: str, text: Any) -> Any:
+    """Evaluate a zoo string such as ``dict(net_arch=[64, 64])`` in a small namespace."""
+    if not isinstance(text, str):
+        return text
+    import torch
+
+    namespace = {"dict": dict, "nn": torch.nn, "th": torch, "__builtins__": {}}
+    try:
+        return eval(text, namespace)  # noqa: S307 - the zoo's own format; namespace restricted
+    except Exception as exc:
+        raise ValueError(f"`{name}` must be a Python expression like dict(...), got {text!r}.") from exc
+
+
+def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str, Any], dict]:
+    """Turn a zoo entry into (SB3 constructor kwargs, meta settings).
+
+    Args:
+        raw: The entry, after overrides.
+        n_actions: The action dimension (for ``noise_type``).
+
+    Returns:
+        ``(model_kwargs, meta)`` where meta has ``n_timesteps``, ``n_envs``, ``policy``,
+        ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
+        ``eval_freq``, ``eval_episodes`` and ``save_freq``.
+    """
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+    raw = dict(raw)
+    meta: dict[str, Any] = {
+        "n_timesteps": v.integer_at_least("n_timesteps", float(raw.get("n_timesteps", 0)), 1),
+        "n_envs": v.integer_at_least("n_envs", raw.get("n_envs", 1), 1),
+        "policy": raw.get("policy", "MlpPolicy"),
+        "env_kwargs": dict(raw.get("env_kwargs") or {}),
+        "eval_freq": v.integer_at_least("eval_freq", raw.get("eval_freq", 10_000), 1),
+        "eval_episodes": v.integer_at_least("eval_episodes", raw.get("eval_episodes", 5), 1),
+        "save_freq": v.integer_at_least("save_freq", raw.get("save_freq", 50_000), 1),
+    }
+    meta["vec_env_wrapper"] = _wrapper_specs(raw.get("vec_env_wrapper"))
+    norm = raw.get("normalize", False)
+    if isinstance(norm, str):
+        norm = _eval_python("normalize", norm)
+    if norm is True:
+        norm = {}
+    meta["normalize"] = dict(norm) if isinstance(norm, Mapping) else None
+    if meta["normalize"] is not None and "gamma" in raw:
+        meta["normalize"]["gamma"] = float(raw["gamma"])  # the zoo does the same
+
+    kwargs = {k: val for k, val in raw.items() if k not in _META_KEYS}
+    for key in ("learning_rate", "clip_range", "clip_range_vf"):
+        if key in kwargs:
+            kwargs[key] = _schedule(key, kwargs[key])
+    if "policy_kwargs" in kwargs:
+        kwargs["policy_kwargs"] = _eval_python("policy_kwargs", kwargs["policy_kwargs"])
+    if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
+        kwargs["train_freq"] = tuple(kwargs["train_freq"])
+    noise_type = raw.get("noise_type")
+    if noise_type is not None:
+        sigma = float(raw.get("noise_std", 0.1)) * np.ones(n_actions)
+        mean = np.zeros(n_actions)
+        if noise_type == "normal":
+            kwargs["action_noise"] = NormalActionNoise(mean, sigma)
+        elif noise_type == "ornstein-uhlenbeck":
+            kwargs["action_noise"] = OrnsteinUhlenbeckActionNoise(mean, sigma)
+        else:
+            raise ValueError(
+                f"`noise_type` must be 'normal' or 'ornstein-uhlenbeck', got {noise_type!r}."
+            )
+    return kwargs, meta
+
+
+def _wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
+    """The zoo's ``vec_env_wrapper``: a class path, or a list of paths / {path: kwargs}."""
+    import importlib
+
+    if spec is None:
+        return []
+    items = spec if isinstance(spec, list) else [spec]
+    out = []
+    for item in items:
+        if isinstance(item, Mapping):
+            (path, kwargs), = item.items()
+        else:
+            path, kwargs = item, {}
+        module, _, name = str(path).rpartition(".")
+        try:
+            cls = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError, ValueError):
+            raise ValueError(
+                f"`vec_env_wrapper` must name an importable class, got {path!r}."
+            ) from None
+        out.append((cls, dict(kwargs or {})))
+    return out
+
+
+def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: int):
+    """The native vector env of ``env_id`` behind its SB3 ``VecEnv`` adapter, seeded.
+
+    Args:
+        env_id: A registered id (its vector entry point builds the batched env).
+        env_kwargs: Constructor keywords, checked against the env's signature.
+        n_envs: Number of sub-environments (one batched kernel call steps them all).
+        seed: Sub-environment i gets seed ``seed + i`` (Gymnasium's vector seeding).
+
+    Returns:
+        A ``stable_baselines3.common.vec_env.VecEnv``.
+    """
+    from agents.rewards import INFO_KEYS
+    from gear_env.envs.sb3 import make_sb3_vec_env
+
+    kwargs = check_env_kwargs(env_id, env_kwargs)
+    if env_id != DEFAULT_ENV_ID:  # any other registered env: SB3's own (Python) vector env
+        from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+
+        return sb3_make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
+    # Only the keys the reward wrapper reads: VecMonitor adds "episode" itself, and
+    # copying the env's whole info dicts would cost more than the kernel call.
+    return make_sb3_vec_env(n_envs, seed=seed, info_keys=INFO_KEYS, **kwargs)
+
+
+def _latest_checkpoint(ckpt_dir: Path) -> tuple[Path, int] | None:
+    best: tuple[Path, int] | None = None
+    if not ckpt_dir.is_dir():
+        return None
+    for f in ckpt_dir.glob("model_*_steps.zip"):
+        m = re.fullmatch(r"model_(\d+)_steps\.zip", f.name)
+        if m and (best is None or int(m.group(1)) > best[1]):
+            best = (f, int(m.group(1)))
+    return best
+
+
+def _save_vecnormalize_callback(path: Path):
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SaveVecNormalize(BaseCallback):
+        """Save the VecNormalize statistics next to EvalCallback's new best model."""
+
+        def _on_step(self) -> bool:
+            venv = self.model.get_vec_normalize_env()
+            if venv is not None:
+                path.mkdir(parents=True, exist_ok=True)
+                venv.save(str(path / "vecnormalize.pkl"))
+            return True
+
+    return SaveVecNormalize()
+
+
+def train(
+    algo: str,
+    *,
+    env_id: str = DEFAULT_ENV_ID,
+    env_kwargs: Mapping[str, Any] | None = None,
+    out: str | os.PathLike,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    seed: int = 0,
+    hyperparams: Mapping[str, Any] | None = None,
+    hyperparams_path: str | os.PathLike | None = None,
+    resume: bool = False,
+    progress_bar: bool = True,
+    tensorboard: bool = True,
+    eval_freq: int | None = None,
+    eval_episodes: int | None = None,
+    save_freq: int | None = None,
+    torch_threads: int = 1,
+    verbose: int = 0,
+) -> TrainResult:
+    """Train one SB3 agent on the native vector env and save everything under ``out``.
+
+    Args:
+        algo: "ppo", "sac", "td3" or "a2c".
+        env_id: Gymnasium id; its entry in the yml supplies the defaults.
+        env_kwargs: Env keywords; they override the entry's ``env_kwargs``.
+        out: Run directory (created).
+        timesteps: Total budget; default the entry's ``n_timesteps``.
+        n_envs: Sub-environments; default the entry's ``n_envs``.
+        seed: Seeds the model (torch, numpy) and the envs (``seed + i``).
+        hyperparams: Overrides of entry keys, e.g. ``{"policy_kwargs": "dict(net_arch=[8])"}``.
+        hyperparams_path: Another yml in the zoo format.
+        resume: Continue from the newest checkpoint in ``out/checkpoints``.
+        progress_bar: SB3's progress bar.
+        tensorboard: Write TensorBoard logs to ``out/tb``.
+        eval_freq: EvalCallback period in total env steps (divided by ``n_envs`` internally).
+        eval_episodes: Episodes per EvalCallback evaluation.
+        save_freq: CheckpointCallback period in total env steps (divided by ``n_envs``).
+        torch_threads: ``torch.set_num_threads``; 1 because the machine's cores are shared
+            and the policy networks are small.
+        verbose: SB3 verbosity.
+
+    Returns:
+        A ``TrainResult``.
+    """
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    cls = algo_class(algo)
+    check_env_id(env_id)
+    seed = v.integer_at_least("seed", seed, 0)
+    raw = load_hyperparams(algo, env_id, path=hyperparams_path)
+    raw.update(dict(hyperparams or {}))
+    if timesteps is not None:
+        raw["n_timesteps"] = v.integer_at_least("timesteps", timesteps, 1)
+    if n_envs is not None:
+        raw["n_envs"] = v.integer_at_least("n_envs", n_envs, 1)
+    for name, value in (("eval_freq", eval_freq), ("eval_episodes", eval_episodes),
+                        ("save_freq", save_freq)):
+        if value is not None:
+            raw[name] = v.integer_at_least(name, value, 1)
+    merged_env_kwargs = dict(raw.get("env_kwargs") or {})
+    merged_env_kwargs.update(dict(env_kwargs or {}))
+    raw["env_kwargs"] = merged_env_kwargs
+    check_env_kwargs(env_id, merged_env_kwargs)
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(v.integer_at_least("torch_threads", torch_threads, 1))
+
+    n_envs_ = v.integer_at_least("n_envs", raw.get("n_envs", 1), 1)
+    env = make_vec_env(env_id, merged_env_kwargs, n_envs_, seed)
+    n_actions = int(np.prod(env.action_space.shape))
+    model_kwargs, meta = split_hyperparams(raw, n_actions)
+    # One eval env suffices: episodes are short and EvalCallback runs them in sequence.
+    eval_env = make_vec_env(env_id, merged_env_kwargs, 1, TRAIN_EVAL_SEED_OFFSET + seed)
+    for wrapper, wkwargs in meta["vec_env_wrapper"]:
+        env, eval_env = wrapper(env, **wkwargs), wrapper(eval_env, **wkwargs)
+    # VecMonitor outside the reward wrapper: episode returns (and EvalCallback's curve and
+    # best model) are those of the training objective.
+    env, eval_env = VecMonitor(env), VecMonitor(eval_env)
+    if meta["normalize"] is not None:
+        env = VecNormalize(env, **meta["normalize"])
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
+                                **{k: x for k, x in meta["normalize"].items()
+                                   if k not in ("norm_reward", "training")})
+
+    ckpt_dir, best_dir, eval_dir, tb_dir = out / "checkpoints", out / "best", out / "eval", out / "tb"
+    resumed_from = None
+    latest = _latest_checkpoint(ckpt_dir) if resume else None
+    if resume and latest is None:
+        raise ValueError(f"`resume` needs a checkpoint in {str(ckpt_dir)!r}, found none.")
+    if latest is not None:
+        resumed_from, steps = latest
+        vn = ckpt_dir / f"model_vecnormalize_{steps}_steps.pkl"
+        if isinstance(env, VecNormalize) and vn.is_file():
+            env = VecNormalize.load(str(vn), env.venv)
+        model = cls.load(str(resumed_from), env=env, device="cpu",
+                         tensorboard_log=str(tb_dir) if tensorboard else None)
+        rb = ckpt_dir / f"model_replay_buffer_{steps}_steps.pkl"
+        if hasattr(model, "load_replay_buffer") and rb.is_file():
+            model.load_replay_buffer(str(rb))
+    else:
+        model = cls(meta["policy"], env, seed=seed, device="cpu", verbose=verbose,
+                    tensorboard_log=str(tb_dir) if tensorboard else None, **model_kwargs)
+
+    eval_cb = EvalCallback(
+        eval_env,
+        n_eval_episodes=meta["eval_episodes"],
+        eval_freq=max(meta["eval_freq"] // n_envs_, 1),  # counted in calls, one per n_envs steps
+        log_path=str(eval_dir),
+        best_model_save_path=str(best_dir),
+        callback_on_new_best=_save_vecnormalize_callback(best_dir),
+        deterministic=True,
+        verbose=0,
+    )
+    ckpt_cb = CheckpointCallback(
+        save_freq=max(meta["save_freq"] // n_envs_, 1),
+        save_path=str(ckpt_dir),
+        name_prefix="model",
+        save_replay_buffer=hasattr(model, "replay_buffer"),
+        save_vecnormalize=meta["normalize"] is not None,
+    )
+    total = meta["n_timesteps"]
+    remaining = max(total - int(model.num_timesteps), 0)
+    # Written now too, so that checkpoints can be evaluated while training runs.
+    _write_config(out, _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta,
+                               model, None, resumed_from))
+    t0 = time.perf_counter()
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=CallbackList([ckpt_cb, eval_cb]),
+            progress_bar=progress_bar,
+            reset_num_timesteps=resumed_from is None,
+            tb_log_name=algo,
+        )
+    train_seconds = time.perf_counter() - t0
+
+    model_path = out / "model.zip"
+    model.save(str(model_path))
+    vn_path = None
+    if isinstance(env, VecNormalize):
+        vn_path = out / "vecnormalize.pkl"
+        env.save(str(vn_path))
+    config = _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta, model,
+                     train_seconds, resumed_from)
+    config_path = _write_config(out, config)
+    eval_log = eval_dir / "evaluations.npz"
+    env.close()
+    eval_env.close()
+    return TrainResult(
+        out=out,
+        model_path=model_path,
+        vecnormalize_path=vn_path,
+        config_path=config_path,
+        best_dir=best_dir,
+        eval_log=eval_log if eval_log.is_file() else None,
+        tensorboard_dir=tb_dir,
+        num_timesteps=int(model.num_timesteps),
+        train_seconds=train_seconds,
+        resumed_from=resumed_from,
+    )
+
+
+def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, train_seconds,
+            resumed_from) -> dict[str, Any]:
+    import stable_baselines3
+    import torch
+
+    return {
+        "algo": algo,
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "seed": seed,
+        "n_envs": n_envs,
+        "n_timesteps": total,
+        "num_timesteps": int(model.num_timesteps),
+        "hyperparams": {k: val for k, val in raw.items() if k != "env_kwargs"},
+        "normalize": meta["normalize"] is not None,
+        "train_seconds": None if train_seconds is None else round(train_seconds, 2),
+        "resumed_from": str(resumed_from) if resumed_from else None,
+        "versions": {"stable_baselines3": stable_baselines3.__version__,
+                     "torch": str(torch.__version__)},
+    }
+
+
+def _write_config(out: Path, config: Mapping[str, Any]) -> Path:
+    path = out / "config.yml"
+    with open(path, "w") as fh:
+        yaml.safe_dump(_plain(config), fh, sort_keys=False)
+    return path
+
+
+def _plain(obj: Any) -> Any:
+    """Convert tuples and numpy scalars so that ``yaml.safe_dump`` accepts them."""
+    if isinstance(obj, Mapping):
+        return {str(k): _plain(x) for k, x in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(x) for x in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, str):
+        return str(obj)  # e.g. torch's TorchVersion, a str subclass yaml rejects
+    return obj
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``train.py``: parse the command line, train, print where everything went."""
+    import argparse
+    import sys
+
+    from agents._common import parse_env_kwargs
+
+    parser = argparse.ArgumentParser(
+        prog="train.py",
+        description="Train an SB3 agent on gear_env/HelicalGear-v0 with the hyperparameters "
+        "of agents/hyperparams/<algo>.yml.",
+    )
+    parser.add_argument("--algo", required=True, help=f"one of {', '.join(ALGOS)}")
+    parser.add_argument("--env", default=DEFAULT_ENV_ID, help="Gymnasium env id")
+    parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="env constructor keywords, e.g. omega0=1.2 control=damping")
+    parser.add_argument("--timesteps", type=int, default=None,
+                        help="total budget (default: n_timesteps of the yml entry)")
+    parser.add_argument("--n-envs", type=int, default=None, help="vector-env size")
+    parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    parser.add_argument("--out", required=True, help="run directory")
+    parser.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE",
+                        help="override yml entries, e.g. learning_rate=1e-3")
+    parser.add_argument("--conf-file", default=None, help="another yml in the zoo format")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from the newest checkpoint in OUT/checkpoints")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument("--no-tensorboard", action="store_true", help="skip TensorBoard logs")
+    args = parser.parse_args(argv)
+    try:
+        v.choice("--algo", args.algo, ALGOS)
+        check_env_id(args.env)
+        env_kwargs = parse_env_kwargs(args.env_kwargs)
+        overrides = parse_env_kwargs(args.hyperparams)
+        v.integer_at_least("--seed", args.seed, 0)
+        for name in ("timesteps", "n_envs"):
+            if getattr(args, name) is not None:
+                v.integer_at_least(f"--{name.replace('_', '-')}", getattr(args, name), 1)
+        # Build one env first: a bad keyword or value fails here, before torch loads.
+        from agents._common import make_env
+
+        make_env(args.env, env_kwargs).close()
+        result = train(
+            args.algo,
+            env_id=args.env,
+            env_kwargs=env_kwargs,
+            out=args.out,
+            timesteps=args.timesteps,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            hyperparams=overrides,
+            hyperparams_path=args.conf_file,
+            resume=args.resume,
+            progress_bar=not args.no_progress and sys.stderr.isatty(),
+            tensorboard=not args.no_tensorboard,
+        )
+    except ValueError as exc:
+        print(f"train.py: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"trained {args.algo} for {result.num_timesteps} steps in {result.train_seconds:.1f} s")
+    print(f"model:        {result.model_path}")
+    if result.vecnormalize_path is not None:
+        print(f"vecnormalize: {result.vecnormalize_path}")
+    print(f"config:       {result.config_path}")
+    print(f"best model:   {result.best_dir}")
+    if result.eval_log is not None:
+        print(f"eval curve:   {result.eval_log}")
+    print(f"checkpoints:  {result.out / 'checkpoints'}")
+    print(f"tensorboard:  {result.tensorboard_dir}")
+    return 0

@@ -1,0 +1,51 @@
+"""LyapunovReward: its twin trajectory is the evaluation's, so its rates sum to λ τ."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.rewards import INFO_KEYS, LyapunovReward
+from gear_env.analysis.lyapunov import finite_time_lyapunov
+from gear_env.envs.sb3 import make_sb3_vec_env
+
+
+def test_rates_sum_to_the_finite_time_exponent_and_reward_is_shaped():
+    steps = 24
+    base = make_sb3_vec_env(2, seed=5, info_keys=INFO_KEYS, warmup_periods=30,
+                            max_episode_steps=steps, effort_weight=0.01)
+    venv = LyapunovReward(base, lyapunov_weight=2.0, effort_weight=0.5)
+    venv.reset()
+    x0 = venv.get_attr("state")[0][1].copy()
+    actions = np.array([[0.0], [-0.6]], dtype=np.float32)
+    rates, omegas, shaped = [], [], []
+    for t in range(steps):
+        # The unshaped reward of the same step, from a twin adapter with the same seed.
+        obs, rew, dones, infos = venv.step(actions)
+        rates.append(venv.last_rates[1])
+        omegas.append(infos[1]["mesh_frequencies"][0])
+        shaped.append((rew[1], infos[1]["effort"]))
+        if t < steps - 1:
+            assert not dones.any()
+            # The twin's reference trajectory is the env's own state, bit for bit.
+            np.testing.assert_array_equal(venv._x, venv.get_attr("state")[0])
+    assert dones.all()  # the time limit; the twins restart with the new episodes
+    omegas = np.array(omegas)
+    lam = finite_time_lyapunov(x0, omegas, params=venv.params, steps_per_period=128)
+    tau = np.sum(2 * np.pi / omegas)
+    assert np.sum(rates) / tau == pytest.approx(lam, rel=1e-9, abs=1e-12)
+    # Shaping: r' = r_env - 2 rate - (0.5 - 0.01) effort, checked against a plain adapter.
+    plain = make_sb3_vec_env(2, seed=5, info_keys=INFO_KEYS, warmup_periods=30,
+                             max_episode_steps=steps, effort_weight=0.01)
+    plain.reset()
+    for t in range(steps):
+        _, r_env, _, _ = plain.step(actions)
+        r_shaped, effort = shaped[t]
+        assert effort == pytest.approx(0.36)
+        assert r_shaped == pytest.approx(r_env[1] - 2.0 * rates[t] - 0.49 * effort, abs=1e-5)
+
+
+def test_bad_weights_are_rejected():
+    base = make_sb3_vec_env(1, seed=0, info_keys=INFO_KEYS, warmup_periods=5)
+    with pytest.raises(ValueError, match="lyapunov_weight"):
+        LyapunovReward(base, lyapunov_weight=-1.0)
