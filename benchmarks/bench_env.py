@@ -171,8 +171,9 @@ def main() -> None:
           f"{1e3 * statistics.median(times):.2f} ms median")
     print(f"raw kernel: {1e6 / statistics.median(kernel_rates):.2f} us per mesh period (median)")
     print("targets (issue 4): single env >= 0.30 x kernel, native vector env >= 1.2 x kernel")
-    print(f"OMP_WAIT_POLICY in effect: {os.environ.get('OMP_WAIT_POLICY')} (importing "
-          f"gear_env sets PASSIVE unless already set); numba layer: {numba.threading_layer()}")
+    print(f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
+          f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')} (importing gear_env bounds the spin "
+          f"unless a policy is set); numba layer: {numba.threading_layer()}")
 
 
 if __name__ == "__main__":

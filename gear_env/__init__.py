@@ -7,13 +7,17 @@ from __future__ import annotations
 
 import os
 
-# The batched kernel runs in numba's OpenMP layer. With libgomp's default (active,
-# spinning) wait policy, a parallel region on a busy 2-core machine waits for a
-# descheduled thread: a 16-env, one-period advance_batch took 4.4 ms instead of 0.14 ms
-# under load ~4 (measured; see the closing note of issue 4). The policy is read when
-# OpenMP starts, so it is set here, before anything of ours imports numba, unless the
-# user chose one.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# The batched kernel runs in numba's OpenMP layer, one short parallel region per env
+# step. How idle OpenMP threads wait decides its speed on a 2-core machine (16-env,
+# one-period advance_batch, measured; see benchmarks/bench_env.py):
+#   libgomp's default, a long spin: 80 us when idle, but up to 4.4 ms under load ~4,
+#     because a spinning thread holds the core a descheduled worker needs;
+#   OMP_WAIT_POLICY=PASSIVE (sleep at once): 146 us idle, robust under load;
+#   a bounded spin, GOMP_SPINCOUNT=30000: ~90 us idle, ~250 us with both cores busy.
+# The bounded spin is used unless the user chose a policy. OpenMP reads it when it
+# starts, so it is set here, before anything of ours imports numba.
+if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
+    os.environ["GOMP_SPINCOUNT"] = "30000"
 
 from gymnasium.envs.registration import register, registry  # noqa: E402
 
