@@ -159,6 +159,12 @@ def rk4_period(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
 
 @njit(cache=True)
 def _advance(x, omegas, c, tab, n_steps, out, skip):
+    """Advance one trajectory over ``omegas``; store the points from period ``skip`` on.
+
+    An njit building block (like `rk4_period`) for other njit code that loops over many
+    trajectories itself, e.g. a fused ``prange`` loop in the vector env. Exported as
+    `advance_nb`.
+    """
     k1 = np.empty(N_STATE)
     k2 = np.empty(N_STATE)
     k3 = np.empty(N_STATE)
@@ -169,6 +175,9 @@ def _advance(x, omegas, c, tab, n_steps, out, skip):
         if k >= skip:
             for i in range(N_STATE):
                 out[k - skip, i] = x[i]
+
+
+advance_nb = _advance
 
 
 @njit(cache=True, parallel=True)
