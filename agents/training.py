@@ -233,7 +233,7 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: 
     Args:
         env_id: A registered id (its vector entry point builds the batched env).
         env_kwargs: Constructor keywords, checked against the env's signature.
-        n_envs: Number of sub-environments (one batched kernel call steps them all).
+        n_envs: Number of sub-environments (one parallel region per step steps them all).
         seed: Sub-environment i gets seed ``seed + i`` (Gymnasium's vector seeding).
 
     Returns:

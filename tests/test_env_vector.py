@@ -89,23 +89,31 @@ def test_vector_env_i_equals_single_env_with_seed_s_plus_i():
     np.testing.assert_array_equal(native.state, np.array([e.state for e in singles]))
 
 
-def test_vector_step_uses_one_batched_kernel_call(monkeypatch):
-    from gear_env import dynamics as dyn
+def test_vector_step_is_one_fused_parallel_call(monkeypatch):
+    # One step of N envs is one call of the parallel (prange) _step_batch, which runs the
+    # kernel's per-env map dyn.advance_nb; never N Python-level kernel calls.
+    import inspect
+
     from gear_env.envs import vector
 
+    run_index = list(inspect.signature(vector._step_batch.py_func).parameters).index("run")
     calls = []
-    real = dyn.advance_batch
+    real = vector._step_batch
 
     def counting(*args):
-        calls.append(args[0].shape[0])
+        calls.append(int(args[run_index].sum()))  # sub-envs stepped in this call
         return real(*args)
 
-    monkeypatch.setattr(vector.dyn, "advance_batch", counting)
+    def no_batch(*args):
+        pytest.fail("step called dyn.advance_batch; the kernel runs inside _step_batch")
+
+    monkeypatch.setattr(vector, "_step_batch", counting)
     native = HelicalGearVectorEnv(8, warmup_periods=5)
     native.reset(seed=0)
-    calls.clear()
+    monkeypatch.setattr(vector.dyn, "advance_batch", no_batch)
     native.step(np.zeros((8, 1)))
     assert calls == [8]
+    assert real.targetoptions["parallel"]
 
 
 def test_vector_reset_options_per_env_and_reset_mask():

@@ -2,7 +2,7 @@
 
 - :class:`~gear_env.envs.helical_gear.HelicalGearEnv`: the single env (registered).
 - :class:`~gear_env.envs.vector.HelicalGearVectorEnv`: the native vector env, all
-  sub-envs in one batched kernel call (``gym.make_vec(..., vectorization_mode=
+  sub-envs in one parallel region per step (``gym.make_vec(..., vectorization_mode=
   "vector_entry_point")``).
 - :class:`~gear_env.envs.sb3.GearSB3VecEnv` and :func:`~gear_env.envs.sb3.make_sb3_vec_env`:
   the Stable-Baselines3 adapter (imports stable-baselines3, so it loads on first use).

@@ -1,4 +1,8 @@
-"""Native vector env: N helical gears stepped in one call of the batched kernel."""
+"""Native vector env: N helical gears stepped in one parallel region per step.
+
+Each step is one parallel region (numba ``prange``) that runs the kernel's per-env map
+``dyn.advance_nb`` and the per-env reward/observation work (`_step_batch`).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import njit
+from numba import njit, prange
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
@@ -17,74 +21,96 @@ from gear_env.envs import _common as cm
 from gear_env.envs._common import EnvConfig
 
 
-@njit(cache=True)
-def _post_batch(pts, win, obs, a, omega0_n, active, k_hist, n_win, max_period, floor, tol,
-                c13, c14, s13, s14, d_out, period_out, div_out, effort, effort_weight, t,
-                limit, rewards, terminated, truncated, ratios):
-    """`_common._post` for every active sub-env, then rewards and episode ends.
+@njit(cache=True, parallel=True)
+def _step_batch(a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta, omegas,
+                coef, c_dxi, run, do_pre, status, effort, dxi, x, tab, n_steps, pts, win, obs,
+                omega0_n, k_hist, n_win, max_period, floor, tol, c13, c14, s13, s14, d_out,
+                period_out, div_out, effort_weight, t, limit, rewards, terminated, truncated,
+                ratios):
+    """One env step of the sub-envs ``run``, in one parallel region (``prange`` over envs).
 
-    Returns the number of sub-envs that terminated or were truncated.
+    Sub-env ``i`` runs, on one thread: `_common._pre` (if ``do_pre``), the kernel's
+    per-env map ``dyn.advance_nb`` over the step's periods, `_common._post`, its reward
+    and its episode-end flags. Every write goes to row ``i`` of the arrays (``ratios``
+    is an (num_envs, max_period) scratch), so the threads share nothing and each
+    sub-env's numbers are those of a single env, bit for bit.
+
+    With ``do_pre``, sub-envs outside ``run`` get Ω_k = ω0, reward 0 and no episode
+    end; without it (the second call for the sub-envs whose noise block ran out, whose
+    `_pre` the caller did after a refill) they are left untouched.
+
+    Returns:
+        ``(n_refill, n_done)``: ``(-1, 0)`` (and nothing changed) if an action is not
+        finite; else the number of sub-envs whose noise block ran out (status 2: they
+        were not advanced; refill, draw and call again for them without ``do_pre``)
+        and the number of advanced sub-envs that terminated or were truncated.
     """
-    # Serial: ~1.5 µs of work per env; a second parallel region per step cost more than
-    # it saved (measured on the shared 2-core machine).
-    n_done = 0
-    for i in range(pts.shape[0]):
-        if active[i]:
-            d, p, dv = cm._post(pts[i], win[i], obs[i], a[i], omega0_n[i], k_hist, n_win,
-                                max_period, floor, tol, c13, c14, s13, s14, ratios)
-            d_out[i] = d
-            period_out[i] = p
-            div_out[i] = dv
-            rewards[i] = -d - effort_weight * effort[i]
-            terminated[i] = dv
-            truncated[i] = t[i] >= limit
-            if dv or t[i] >= limit:
-                n_done += 1
-        else:
-            rewards[i] = 0.0
-            terminated[i] = False
-            truncated[i] = False
-    return n_done
-
-
-@njit(cache=True)
-def _pre_batch(a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta, omegas,
-               coef, c_dxi, active, status, effort, dxi):
-    """`_common._pre` for every active sub-env (inactive ones get Ω_k = ω0).
-
-    Returns -1 (and changes nothing) if an action is not finite, else the number of
-    sub-envs whose noise block ran out (status 2: refill and draw them again).
-    """
-    for i in range(a_in.shape[0]):
-        for j in range(a_in.shape[1]):
-            if not np.isfinite(a_in[i, j]):
-                return -1
-    n_refill = 0
-    for i in range(a_in.shape[0]):
-        if active[i]:
+    n = a_in.shape[0]
+    # Validate every action before any sub-env changes.
+    if do_pre:
+        for i in range(n):
+            for j in range(a_in.shape[1]):
+                if not np.isfinite(a_in[i, j]):
+                    return -1, 0
+    for i in prange(n):
+        if not run[i]:
+            if do_pre:
+                status[i] = 0
+                for k in range(omegas.shape[1]):
+                    omegas[i, k] = omega0[i]
+                rewards[i] = 0.0
+                terminated[i] = False
+                truncated[i] = False
+            continue
+        if do_pre:
             st, pos, eff, _, dx = cm._pre(a_in[i], a[i], mode, omega0[i], max_det, max_damp,
                                           sd[i], z[i, : zlen[i]], zpos[i], delta[i],
                                           omegas[i], coef[i], c_dxi)
             status[i] = st
+            if st != 0:
+                continue
             zpos[i] = pos
             effort[i] = eff
             dxi[i] = dx
-            if st != 0:
+        dyn.advance_nb(x[i], omegas[i], coef[i], tab, n_steps, pts[i], 0)
+        d, p, dv = cm._post(pts[i], win[i], obs[i], a[i], omega0_n[i], k_hist, n_win,
+                            max_period, floor, tol, c13, c14, s13, s14, ratios[i])
+        d_out[i] = d
+        period_out[i] = p
+        div_out[i] = dv
+        rewards[i] = -d - effort_weight * effort[i]
+        terminated[i] = dv
+        truncated[i] = t[i] >= limit
+    n_refill = 0
+    n_done = 0
+    for i in range(n):
+        if run[i]:
+            if do_pre and status[i] != 0:
                 n_refill += 1
-        else:
-            status[i] = 0
-            for k in range(omegas.shape[1]):
-                omegas[i, k] = omega0[i]
-    return n_refill
+            elif terminated[i] or truncated[i]:
+                n_done += 1
+    return n_refill, n_done
+
+
+#: ``cm.HINTS`` as an object array, indexed by the (num_envs,) best periods at once.
+_HINTS = np.array(cm.HINTS, dtype=object)
+#: The ``_key`` masks of a step's info, in the order of `_step_info`'s keys.
+_STEP_MASK_KEYS = tuple(
+    "_" + key
+    for key in ("omega", "mesh_frequencies", "delta_omega", "delta_xi", "dispersion", "effort",
+                "regime_hint", "period", "omega0", "variance", "diverged")
+)
 
 
 class HelicalGearVectorEnv(VectorEnv):
     """``num_envs`` independent :class:`~gear_env.envs.helical_gear.HelicalGearEnv` copies.
 
-    All envs advance together in **one** call of ``gear_env.dynamics.advance_batch``
-    (numba ``prange`` over the envs); the action mapping and noise before it, and the
-    window/dispersion/observation/reward update after it, are one njit call each. Only
-    the episode sampling at reset loops over sub-envs in Python.
+    A step is **one** parallel region (numba ``prange`` over the envs, `_step_batch`)
+    that runs, per env, the action mapping and noise, the kernel's per-env map
+    ``gear_env.dynamics.advance_nb`` and the window/dispersion/observation/reward
+    update. Only the episode sampling at reset (whose warm-up is one
+    ``gear_env.dynamics.advance_batch`` call) and the rare refill of a sub-env's noise
+    block loop over sub-envs in Python.
 
     Sub-env ``i`` has its own generator. ``reset(seed=s)`` seeds it with ``s + i``, as
     Gymnasium's ``SyncVectorEnv`` does, so sub-env ``i`` reproduces bit for bit a single
@@ -193,6 +219,7 @@ class HelicalGearVectorEnv(VectorEnv):
         self._win = np.zeros((n, cfg.buffer_len, 2))
         self._obs = np.zeros((n, cfg.obs_dim), dtype=np.float32)
         self._ratios = np.zeros(cm.MAX_PERIOD)
+        self._ratios_batch = np.zeros((n, cm.MAX_PERIOD))  # a row per env: threads share none
         self._z = np.zeros((n, 2 * cm.NOISE_BLOCK))
         self._zlen = np.zeros(n, dtype=np.int64)
         self._zpos = np.zeros(n, dtype=np.int64)
@@ -432,7 +459,7 @@ class HelicalGearVectorEnv(VectorEnv):
         return info
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-        """Step every sub-env by ``periods_per_step`` mesh periods in one kernel call.
+        """Step every sub-env by ``periods_per_step`` mesh periods in one parallel region.
 
         Args:
             actions: (num_envs, n) array; clipped to [-1, 1].
@@ -470,11 +497,10 @@ class HelicalGearVectorEnv(VectorEnv):
             for i in np.flatnonzero(active):
                 self._omega0[i] = cfg.omega0_at(int(t[i]), self._episode_omega0[i])
                 self._omega0_n[i] = cm.omega0_obs(self._omega0[i])
-        n_refill = _pre_batch(
-            self._a_in, self._a, self._mode, self._omega0, cfg.max_detuning, cfg.max_damping,
-            self._sd, self._z, self._zlen, self._zpos, self._delta, self._omegas,
-            self._coef, dyn.C_DXI, active, self._status, self._effort, self._dxi,
-        )
+        rewards = np.empty(n)
+        terminated = np.empty(n, dtype=np.bool_)
+        truncated = np.empty(n, dtype=np.bool_)
+        n_refill, n_done = self._run_step(active, True, rewards, terminated, truncated)
         if n_refill < 0:  # nothing was drawn or advanced: undo the step count
             if all_active:
                 t -= 1
@@ -482,21 +508,13 @@ class HelicalGearVectorEnv(VectorEnv):
                 t[active] -= 1
             raise ValueError(f"`actions` must be finite, got {np.asarray(actions).tolist()!r}.")
         if n_refill:
-            for i in np.flatnonzero(self._status):
+            # Rare (a noise block lasts NOISE_BLOCK draws): refill these sub-envs' streams
+            # in Python, then advance just them.
+            refill = self._status != 0
+            for i in np.flatnonzero(refill):
                 self._refill(i)
                 self._draw_one(i, self._a_in[i], self._delta[i], self._omegas[i])
-        dyn.advance_batch(self._x, self._omegas, self._coef, self._tab, cfg.steps_per_period,
-                          self._pts)
-        rewards = np.empty(n)
-        terminated = np.empty(n, dtype=np.bool_)
-        truncated = np.empty(n, dtype=np.bool_)
-        n_done = _post_batch(
-            self._pts, self._win, self._obs, self._a, self._omega0_n, active, cfg.history,
-            cfg.dispersion_window, cm.MAX_PERIOD, cm.FLOOR, cm.HINT_TOL, cm.OBS_CENTER[0],
-            cm.OBS_CENTER[1], cm.OBS_SCALE[0], cm.OBS_SCALE[1], self._d, self._period,
-            self._diverged, self._effort, cfg.effort_weight, t, self._limit, rewards,
-            terminated, truncated, self._ratios,
-        )
+            n_done += self._run_step(refill, False, rewards, terminated, truncated)[1]
         infos = self._step_info()
         if self._recorders is not None:
             for i in np.flatnonzero(active):
@@ -527,11 +545,23 @@ class HelicalGearVectorEnv(VectorEnv):
             self._autoreset_any = n_done > 0
         return self._obs.copy(), rewards, terminated, truncated, infos
 
+    def _run_step(self, run, do_pre, rewards, terminated, truncated) -> tuple[int, int]:
+        """Call the module's `_step_batch` on this env's buffers (see there)."""
+        cfg = self.config
+        return _step_batch(
+            self._a_in, self._a, self._mode, self._omega0, cfg.max_detuning, cfg.max_damping,
+            self._sd, self._z, self._zlen, self._zpos, self._delta, self._omegas, self._coef,
+            dyn.C_DXI, run, do_pre, self._status, self._effort, self._dxi, self._x, self._tab,
+            cfg.steps_per_period, self._pts, self._win, self._obs, self._omega0_n, cfg.history,
+            cfg.dispersion_window, cm.MAX_PERIOD, cm.FLOOR, cm.HINT_TOL, cm.OBS_CENTER[0],
+            cm.OBS_CENTER[1], cm.OBS_SCALE[0], cm.OBS_SCALE[1], self._d, self._period,
+            self._diverged, cfg.effort_weight, self._t, self._limit, rewards, terminated,
+            truncated, self._ratios_batch,
+        )
+
     def _step_info(self) -> dict[str, Any]:
         """Vector info of a step of every sub-env (the fast path of `_vector_info`)."""
         n = self.num_envs
-        hints = np.empty(n, dtype=object)
-        hints[:] = [cm.HINTS[p] for p in self._period.tolist()]
         info = {
             "omega": self._omegas[:, -1].copy(),
             "mesh_frequencies": self._omegas.copy(),
@@ -539,15 +569,14 @@ class HelicalGearVectorEnv(VectorEnv):
             "delta_xi": self._dxi.copy(),
             "dispersion": self._d.copy(),
             "effort": self._effort.copy(),
-            "regime_hint": hints,
+            "regime_hint": _HINTS[self._period],
             "period": self._period.copy(),
             "omega0": self._omega0.copy(),
             "variance": self._variance.copy(),
             "diverged": self._diverged.copy(),
         }
-        masks = np.ones((len(info), n), dtype=np.bool_)
-        for j, key in enumerate(list(info)):
-            info["_" + key] = masks[j]
+        info.update(zip(_STEP_MASK_KEYS, np.ones((len(_STEP_MASK_KEYS), n), dtype=np.bool_),
+                        strict=True))
         return info
 
     def render(self) -> tuple[np.ndarray, ...] | None:
