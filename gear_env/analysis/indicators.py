@@ -110,6 +110,22 @@ def period_ratios_nb(points, max_period, floor, out):
 
 
 @njit(cache=True)
+def _ratios_and_min(points, max_period, floor):
+    # The lag ratios R_p / (√2 S + η M) for p = 1..min(P, n // 2), and their minimum
+    # (0.0 with no lag to test, i.e. fewer than 2 points).
+    pmax = min(max_period, points.shape[0] // 2)
+    ratios = np.empty(max(pmax, 0))
+    if pmax < 1:
+        return ratios, 0.0
+    period_ratios_nb(points, max_period, floor, ratios)
+    best = ratios[0]
+    for p in range(1, pmax):
+        if ratios[p] < best:
+            best = ratios[p]
+    return ratios, best
+
+
+@njit(cache=True)
 def dispersion_nb(points, max_period, floor):
     """Dispersion ``D`` of a window of Poincaré points (njit core, no validation).
 
@@ -121,34 +137,16 @@ def dispersion_nb(points, max_period, floor):
     Returns:
         ``min_p R_p / (√2 S + η M)``; 0.0 for fewer than 2 points.
     """
-    n = points.shape[0]
-    pmax = min(max_period, n // 2)
-    if pmax < 1:
-        return 0.0
-    ratios = np.empty(pmax)
-    period_ratios_nb(points, max_period, floor, ratios)
-    best = ratios[0]
-    for p in range(1, pmax):
-        if ratios[p] < best:
-            best = ratios[p]
+    _, best = _ratios_and_min(points, max_period, floor)
     return best
 
 
 @njit(cache=True)
 def best_period_nb(points, max_period, floor, tol, rel_tol):
     """Smallest lag p whose ratio is ≤ max(tol, rel_tol · min ratio), or 0 (njit core)."""
-    n = points.shape[0]
-    pmax = min(max_period, n // 2)
-    if pmax < 1:
-        return 0
-    ratios = np.empty(pmax)
-    period_ratios_nb(points, max_period, floor, ratios)
-    best = ratios[0]
-    for p in range(1, pmax):
-        if ratios[p] < best:
-            best = ratios[p]
+    ratios, best = _ratios_and_min(points, max_period, floor)
     threshold = max(tol, rel_tol * best)
-    for p in range(pmax):
+    for p in range(ratios.shape[0]):
         if ratios[p] <= threshold:
             return p + 1
     return 0
