@@ -22,10 +22,16 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
-def add_model_options(parser: argparse.ArgumentParser) -> None:
-    """The operating-point options shared by the simulation subcommands."""
+def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True) -> None:
+    """The operating-point options shared by the simulation subcommands.
+
+    Args:
+        parser: The subcommand's parser.
+        omega: Add the required ``--omega``; sweeps over ω (``bifurcation``) set False.
+    """
     g = parser.add_argument_group("model (defaults: MODEL.md)")
-    g.add_argument("--omega", type=float, required=True, help="nondimensional mesh frequency ω")
+    if omega:
+        g.add_argument("--omega", type=float, required=True, help="nondimensional mesh frequency ω")
     g.add_argument("--mu", type=float, default=None, help="friction coefficient μ (default 0.01)")
     g.add_argument("--variance", type=float, default=0.0, help="variance of Δω per mesh period (default 0)")
     g.add_argument("--seed", type=int, default=0, help="seed of the Δω generator (default 0)")
@@ -53,6 +59,18 @@ def model_from_args(args: argparse.Namespace):
     return ModelParams().replace(**changes)
 
 
+def operating_options_from_args(args: argparse.Namespace) -> tuple[float, int, int]:
+    """Validated ``(variance, seed, steps_per_period)`` from `add_model_options` arguments."""
+    from gear_env import _validate as v
+    from gear_env.dynamics import MIN_STEPS_PER_PERIOD
+
+    return (
+        v.nonnegative("--variance", args.variance),
+        v.integer_at_least("--seed", args.seed, 0),
+        v.integer_at_least("--steps-per-period", args.steps_per_period, MIN_STEPS_PER_PERIOD),
+    )
+
+
 def _poincare(args: argparse.Namespace) -> int:
     from gear_env import _validate as v
     from gear_env import dynamics as dyn
@@ -60,11 +78,10 @@ def _poincare(args: argparse.Namespace) -> int:
 
     params = model_from_args(args)
     omega = v.positive("--omega", args.omega)
-    variance = v.nonnegative("--variance", args.variance)
+    variance, seed, steps = operating_options_from_args(args)
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
-    steps = v.integer_at_least("--steps-per-period", args.steps_per_period, dyn.MIN_STEPS_PER_PERIOD)
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(seed)
     omegas = mesh_frequencies(omega, variance, transient + periods, rng)
     pts = dyn.period_map(np.zeros(dyn.N_STATE), omegas, params=params, steps_per_period=steps, record=periods)
     if args.json:

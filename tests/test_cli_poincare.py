@@ -55,6 +55,7 @@ def test_bad_input_exit_code_2_one_line():
         )
         assert r.returncode == 2, args
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        assert f"`{args[-2]}`" in r.stderr  # names the offending option
 
 
 def test_help():

@@ -6,37 +6,21 @@ Registered through ``gear_env.cli.COMMAND_MODULES``. Bad input raises ``ValueErr
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
 from gear_env import _validate as v
-
-
-def _model(args):
-    from gear_env.cli import model_from_args
-
-    return model_from_args(args)
-
-
-def _common(args):
-    from gear_env import dynamics as dyn
-
-    return (
-        v.nonnegative("--variance", args.variance),
-        v.integer_at_least("--seed", args.seed, 0),
-        v.integer_at_least("--steps-per-period", args.steps_per_period, dyn.MIN_STEPS_PER_PERIOD),
-    )
+from gear_env.cli import add_model_options, model_from_args, operating_options_from_args
 
 
 def _classify(args) -> int:
     from gear_env.analysis.regime import classify
 
     omega = v.positive("--omega", args.omega)
-    variance, seed, steps = _common(args)
+    variance, seed, steps = operating_options_from_args(args)
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 64)
-    r = classify(_model(args), omega, variance=variance, seed=seed, transient=transient,
+    r = classify(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
                  n_periods=periods, steps_per_period=steps)
     if args.json:
         json.dump(r.to_json(), sys.stdout)
@@ -52,11 +36,11 @@ def _lyapunov(args) -> int:
     from gear_env.analysis.lyapunov import lyapunov
 
     omega = v.positive("--omega", args.omega)
-    variance, seed, steps = _common(args)
+    variance, seed, steps = operating_options_from_args(args)
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
     d0 = v.positive("--d0", args.d0)
-    r = lyapunov(_model(args), omega, variance=variance, seed=seed, transient=transient,
+    r = lyapunov(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
                  n_periods=periods, steps_per_period=steps, d0=d0)
     checkpoints = sorted({max(1, len(r.history) * q // 4) for q in (1, 2, 3, 4)})
     conv = [{"tau": float(r.tau[i - 1]), "exponent": float(r.history[i - 1])} for i in checkpoints]
@@ -83,12 +67,12 @@ def _bifurcation(args) -> int:
     if hi <= lo:
         raise ValueError(f"`--omega-max` must be > `--omega-min` = {lo:g}, got {hi:g}.")
     num = v.integer_at_least("--num", args.num, 2)
-    variance, seed, steps = _common(args)
+    variance, seed, steps = operating_options_from_args(args)
     transient = v.integer_at_least("--transient", args.transient, 0)
     points = v.integer_at_least("--points", args.points, 1)
     if args.out is None and args.data is None:
         raise ValueError("`--out` or `--data` must be given, got neither.")
-    res = bifurcation(_model(args), np.linspace(lo, hi, num), variance=variance, seed=seed,
+    res = bifurcation(model_from_args(args), np.linspace(lo, hi, num), variance=variance, seed=seed,
                       transient=transient, n_points=points, steps_per_period=steps,
                       direction=args.direction, fresh=args.fresh,
                       progress=not args.no_progress and sys.stderr.isatty())
@@ -104,11 +88,11 @@ def _timeseries(args) -> int:
     from gear_env.analysis.timeseries import time_series
 
     omega = v.positive("--omega", args.omega)
-    variance, seed, steps = _common(args)
+    variance, seed, steps = operating_options_from_args(args)
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
     points = v.integer_at_least("--points", args.points, periods)
-    ts = time_series(_model(args), omega, variance=variance, seed=seed, transient=transient,
+    ts = time_series(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
                      n_periods=periods, n_points=points, steps_per_period=steps)
     print(f"wrote {timeseries_figure(ts, args.out)}")
     return 0
@@ -122,22 +106,6 @@ def _reproduce(args) -> int:
     return 0
 
 
-def _model_group(p: argparse.ArgumentParser, *, omega: bool) -> None:
-    from gear_env.cli import add_model_options
-
-    if omega:
-        add_model_options(p)
-        return
-    g = p.add_argument_group("model (defaults: MODEL.md)")
-    g.add_argument("--mu", type=float, default=None, help="friction coefficient μ (default 0.01)")
-    g.add_argument("--variance", type=float, default=0.0, help="variance of Δω per mesh period (default 0)")
-    g.add_argument("--seed", type=int, default=0, help="seed of the Δω generator (default 0)")
-    g.add_argument("--stiffness", choices=("constant", "contact-length"), default="constant",
-                   help="mesh-stiffness shape κ(θ) (default constant)")
-    g.add_argument("--steps-per-period", type=int, default=256,
-                   help="RK4 steps per mesh period (default 256)")
-
-
 def register(subparsers) -> None:
     """Add ``classify``, ``lyapunov``, ``bifurcation``, ``timeseries`` and ``reproduce``."""
     p = subparsers.add_parser(
@@ -147,7 +115,7 @@ def register(subparsers) -> None:
                     "with a period ≤ 16). The defaults (1000 transient + 2000 averaging periods) "
                     "agree with a 4000-period exponent at every point of the 0.46..1.6 sweep.",
     )
-    _model_group(p, omega=True)
+    add_model_options(p)
     p.add_argument("--transient", type=int, default=1000, help="transient mesh periods (default 1000)")
     p.add_argument("--periods", type=int, default=2000, help="averaging mesh periods (default 2000)")
     p.add_argument("--json", action="store_true",
@@ -159,7 +127,7 @@ def register(subparsers) -> None:
         description="Two trajectories with Benettin renormalisation every mesh period; under "
                     "noise both see the same Δω sequence. λ is per unit nondimensional time τ.",
     )
-    _model_group(p, omega=True)
+    add_model_options(p)
     p.add_argument("--transient", type=int, default=500, help="transient mesh periods (default 500)")
     p.add_argument("--periods", type=int, default=1000, help="averaging mesh periods (default 1000)")
     p.add_argument("--d0", type=float, default=1e-8, help="separation of the trajectories (default 1e-8)")
@@ -175,7 +143,7 @@ def register(subparsers) -> None:
     p.add_argument("--omega-min", type=float, required=True, help="lowest ω")
     p.add_argument("--omega-max", type=float, required=True, help="highest ω")
     p.add_argument("--num", type=int, required=True, help="number of ω values (>= 2)")
-    _model_group(p, omega=False)
+    add_model_options(p, omega=False)
     p.add_argument("--direction", choices=("up", "down", "both"), default="both",
                    help="sweep direction (default both)")
     p.add_argument("--fresh", action="store_true", help="start every ω from the zero state")
@@ -191,7 +159,7 @@ def register(subparsers) -> None:
         description="Write one 4-panel figure: x13(τ), (x13, x14) phase portrait, Poincaré map "
                     "and the amplitude spectrum of x13 in mesh orders.",
     )
-    _model_group(p, omega=True)
+    add_model_options(p)
     p.add_argument("--transient", type=int, default=500, help="transient mesh periods (default 500)")
     p.add_argument("--periods", type=int, default=64, help="mesh periods of dense history (default 64)")
     p.add_argument("--points", type=int, default=500, help="Poincaré points (default 500)")
