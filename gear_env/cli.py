@@ -51,11 +51,12 @@ def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True) ->
 
 def model_from_args(args: argparse.Namespace):
     """Build ``ModelParams`` from `add_model_options` arguments (validated)."""
+    from gear_env import _validate as v
     from gear_env.params import ModelParams
 
     changes = {"stiffness": args.stiffness}
     if args.mu is not None:
-        changes["mu"] = args.mu
+        changes["mu"] = v.nonnegative("--mu", args.mu)  # named as the user typed it
     return ModelParams().replace(**changes)
 
 
