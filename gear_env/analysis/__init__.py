@@ -8,6 +8,7 @@ Submodules, imported on first use so that ``import gear_env.analysis`` stays che
 - :mod:`~gear_env.analysis.bifurcation`: bifurcation (orbit) diagrams.
 - :mod:`~gear_env.analysis.regime`: regime classifier, chaotic windows, chaos onset.
 - :mod:`~gear_env.analysis.timeseries`: time history, phase portrait, spectrum.
+- :mod:`~gear_env.analysis.chaosmap`: 2-D chaos maps over ω × a parameter (``gear-env map``).
 - :mod:`~gear_env.analysis.plotting`: figures (matplotlib, imported lazily).
 - :mod:`~gear_env.analysis.reproduce`: ``gear-env reproduce``.
 """
@@ -34,6 +35,8 @@ _EXPORTS = {
     "chaotic_windows": "regime",
     "chaos_onset": "regime",
     "time_series": "timeseries",
+    "chaos_map": "chaosmap",
+    "ChaosMap": "chaosmap",
     "TimeSeries": "timeseries",
 }
 
