@@ -248,8 +248,6 @@ def chaos_map(
     parallel.check_backend(backend, address)
     seed_arr = np.arange(seed, seed + k, dtype=np.int64)
     opts = {"transient": transient, "n_periods": n_periods, "steps_per_period": steps_per_period}
-    if param != "variance":
-        opts["variance"] = base_variance
     m, n = vals.size, grid.size
     jobs, where = [], []
     for j, val in enumerate(vals):
@@ -272,7 +270,8 @@ def chaos_map(
     todo = list(range(len(jobs)))
     wdir = None
     if work_dir is not None:
-        wdir = Path(work_dir) / _spec_key(base, grid, param, vals, seed_arr, opts, chunk)
+        wdir = Path(work_dir) / _spec_key(base, grid, param, vals, seed_arr,
+                                          {**opts, "variance": base_variance}, chunk)
         wdir.mkdir(parents=True, exist_ok=True)
         todo = []
         for i in range(len(jobs)):
@@ -293,6 +292,8 @@ def chaos_map(
 
     parallel.run_jobs(map_chunk, [jobs[i] for i in todo], backend=backend, address=address,
                       workers=workers, progress=progress, desc="map", on_result=done)
+    if param != "variance":
+        opts = {**opts, "variance": base_variance}
     return ChaosMap(omega=grid, values=vals, param=param, seeds=seed_arr, options=opts, **out)
 
 
