@@ -78,7 +78,7 @@ def test_ray_and_local_give_the_same_job_results(ray_session):
                  transient=20, n_periods=64, steps_per_period=32) for i in range(3)]
     a = parallel.run_jobs(map_chunk, jobs, backend="ray", progress=False)
     b = parallel.run_jobs(map_chunk, jobs, workers=2, progress=False)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         assert np.array_equal(x["lyapunov"], y["lyapunov"])
 
 

@@ -91,7 +91,7 @@ class ChaosMap:
         counts = {name: int(np.sum(self.regime == code)) for name, code in REGIME_CODES.items()}
         chaotic = np.where(ok, self.regime == REGIME_CODES["chaotic"], False)
         n_ok = ok.sum(axis=(1, 2))
-        frac = [float(c / n) if n else None for c, n in zip(chaotic.sum(axis=(1, 2)), n_ok)]
+        frac = [float(c / n) if n else None for c, n in zip(chaotic.sum(axis=(1, 2)), n_ok, strict=True)]
         lam = self.lyapunov[ok]
         return {
             "param": self.param,
@@ -255,8 +255,9 @@ def chaos_map(
         for kk, s in enumerate(seed_arr):
             for start in range(0, n, chunk):
                 stop = min(start + chunk, n)
-                jobs.append(dict(params=p, omegas=grid[start:stop].tolist(),
-                                 variance=float(var) if var is not None else base_variance, seed=int(s), **opts))
+                row_var = float(var) if var is not None else base_variance
+                jobs.append(dict(params=p, omegas=grid[start:stop].tolist(), variance=row_var,
+                                 seed=int(s), **opts))
                 where.append((j, kk, start, stop))
     out = {name: np.empty((m, n, k), dtype=dt) for name, dt in
            (("lyapunov", np.float64), ("regime", np.int8), ("dispersion", np.float64),
