@@ -80,8 +80,8 @@ class _GlobalSeed:
         self.seed = seed
 
     def __enter__(self):
-        self.saved = np.random.get_state()
-        np.random.seed(self.seed)
+        self.saved = np.random.get_state()  # noqa: NPY002 (rliable reads the legacy global)
+        np.random.seed(self.seed)  # noqa: NPY002
         self.warn = warnings.catch_warnings()
         self.warn.__enter__()
         # arch deprecates RandomState in favour of Generator; rliable passes a RandomState.
@@ -90,7 +90,7 @@ class _GlobalSeed:
 
     def __exit__(self, *exc):
         self.warn.__exit__(*exc)
-        np.random.set_state(self.saved)
+        np.random.set_state(self.saved)  # noqa: NPY002
         return False
 
 
