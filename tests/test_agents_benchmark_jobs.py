@@ -1,0 +1,149 @@
+"""agents.benchmark on the job layer: tasks as data, resume after a kill, local == ray."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+
+import pytest
+
+from agents import benchmark as bm
+
+ROOT = Path(__file__).resolve().parents[1]
+TASK = "frequency-omega1.2-var0.00522"
+CLASSICAL_ONLY = ["--tasks", TASK, "--agents", "no-control", "--seeds", "3", "--episodes", "2",
+                  "--reps", "200", "--no-progress"]
+
+
+def _cli(*args, **kw):
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    return subprocess.Popen([sys.executable, "-m", "agents.benchmark", *args], cwd=ROOT, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_default_tasks_are_todays_env_configurations():
+    tasks = bm.default_tasks()
+    assert len(tasks) == 20 and len({t.name for t in tasks}) == 20
+    t = next(t for t in tasks if t.name == TASK)
+    assert t.train_kwargs == t.test_kwargs == {"omega0": 1.2, "variance": 0.00522, "control": "frequency"}
+    assert t.eval_seed == bm.HELD_OUT_SEED and t.episodes == 10
+    assert "max-damping" in next(t for t in tasks if t.name.startswith("damping")).controllers
+    assert "max-damping" not in t.controllers
+
+
+def test_reference_score_is_zero_at_no_control_and_one_at_the_best_classical():
+    norm = bm.reference_score(episodes=10)
+    refs = {"no-control": {"regular_fraction": 0.2}, "static-detuning": {"regular_fraction": 0.7}}
+    assert norm({"regular_fraction": 0.2}, refs) == 0.0
+    assert norm({"regular_fraction": 0.7}, refs) == 1.0
+    assert norm({"regular_fraction": 0.45}, refs) == pytest.approx(0.5)
+    assert norm({"regular_fraction": None}, refs) == bm.SCORE_CLIP[0]  # a diverged run
+    flat = {"no-control": {"regular_fraction": 0.5}, "random": {"regular_fraction": 0.5}}
+    assert norm({"regular_fraction": 1.0}, flat) == bm.SCORE_CLIP[1]  # gap floored at 1/episodes
+
+
+def test_a_suite_plugs_in_its_own_tasks_and_normaliser(tmp_path):
+    def suite_score(metrics, references):
+        return float(metrics["mean_effort"] == 0.0)  # stands in for a suite's normalized_score
+
+    task = bm.Task("suite-task-1", bm.DEFAULT_ENV_ID, {"control": "frequency"},
+                   bm.DEFAULT_ENV_ID, {"control": "frequency", "omega0": 0.64}, eval_seed=123,
+                   episodes=1, normalize=suite_score, controllers=("no-control", "static-detuning"))
+    res = bm.run_benchmark(tmp_path, tasks=[task], agents=["no-control"], seeds=2, workers=1, reps=100)
+    assert [t["name"] for t in res["tasks"]] == ["suite-task-1"]
+    assert res["runs"]["no-control"]["scores"] == [[1.0], [1.0]]  # no control → zero effort
+    jobs = {(j["agent"], j["run"]): j for j in res["jobs"]}
+    assert jobs[("no-control", 1)]["metrics"]["seed"] == 124  # classical run 1: next seed block
+    assert set(res["aggregate"]) == {"no-control", "static-detuning"}
+
+
+def test_a_killed_benchmark_resumes_to_the_same_results(tmp_path):
+    ref = _cli("--out", str(tmp_path / "ref"), "--runs", str(tmp_path / "runs"), "--workers", "1",
+               *CLASSICAL_ONLY)
+    assert ref.wait(timeout=300) == 0, ref.stderr.read()
+    out = tmp_path / "killed"
+    proc = _cli("--out", str(out), "--runs", str(tmp_path / "runs"), "--workers", "1", *CLASSICAL_ONLY,
+                start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list((out / "jobs").glob("*.json")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, as a kill -9 would
+    proc.wait()
+    n_before = len(list((out / "jobs").glob("*.json")))
+    assert 1 <= n_before < 12 and not (out / "results.json").exists()
+    again = _cli("--out", str(out), "--runs", str(tmp_path / "runs"), "--workers", "2", "--resume",
+                 *CLASSICAL_ONLY)
+    assert again.wait(timeout=300) == 0
+    err = again.stderr.read()
+    assert f"({n_before} done before), running {12 - n_before}" in err, err
+    assert (out / "results.json").read_bytes() == (tmp_path / "ref" / "results.json").read_bytes()
+
+
+def test_a_job_count_limit_stops_and_resume_finishes(tmp_path):
+    kw = dict(tasks=bm.select_tasks(bm.default_tasks(episodes=1), TASK), agents=["no-control"],
+              seeds=2, workers=2, reps=100, runs=tmp_path / "runs")
+    assert bm.run_benchmark(tmp_path / "a", max_jobs=3, **kw) is None
+    assert len(list((tmp_path / "a" / "jobs").glob("*.json"))) == 3
+    resumed = bm.run_benchmark(tmp_path / "a", resume=True, **kw)
+    whole = bm.run_benchmark(tmp_path / "b", **kw)
+    assert resumed == whole
+    assert (tmp_path / "a" / "results.json").read_bytes() == (tmp_path / "b" / "results.json").read_bytes()
+    md = (tmp_path / "a" / "RESULTS.md").read_text()
+    assert "| static-detuning | 2 |" in md and (tmp_path / "a" / "aggregate.png").is_file()
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
+    try:
+        yield ray
+    finally:
+        ray.shutdown()
+
+
+def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_session):
+    # SAC past its learning_starts (2000): real gradient steps, two training seeds.
+    kw = dict(tasks=bm.select_tasks(bm.default_tasks(episodes=2), TASK), agents=["sac"], seeds=2,
+              budgets={"sac": 2100}, reps=200, runs=tmp_path / "runs")
+    local = bm.run_benchmark(tmp_path / "local", workers=2, **kw)
+    remote = bm.run_benchmark(tmp_path / "ray", backend="ray", **kw)
+    assert local["runs"]["sac"]["scores"] == remote["runs"]["sac"]["scores"]
+    assert (tmp_path / "local" / "results.json").read_bytes() == \
+        (tmp_path / "ray" / "results.json").read_bytes()
+    sac = [j for j in local["jobs"] if j["agent"] == "sac"]
+    assert [j["train"]["steps"] for j in sac] == [2100, 2100]
+    assert sac[0]["metrics"]["seed"] == sac[1]["metrics"]["seed"] == bm.HELD_OUT_SEED
+    assert "sac" in local["aggregate"] and local["aggregate"]["sac"]["runs"] == 2
+    assert "Quick check: training budgets sac=2100" in (tmp_path / "ray" / "RESULTS.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [(["--backend", "ray", "--address", "nowhere"], "`address` must be 'auto' or HOST:PORT"),
+     (["--address", "auto"], "needs `--backend` 'ray'"),
+     (["--backend", "slurm"], "`--backend` must be one of 'local', 'ray'"),
+     (["--budget", "ppo"], "`--budget` items must be ALGO=STEPS"),
+     (["--budget", "dqn=5"], "`--budget` must be one of"),
+     (["--budget", "ppo=-3"], "`--budget ppo` must be an integer >= 1"),
+     (["--tasks", "no-such-task"], "`--tasks` item 'no-such-task' matches no task"),
+     (["--agents", "ppo,dqn"], "`--agents` must be one of"),
+     (["--seeds", "0"], "`--seeds` must be an integer >= 1")],
+)
+def test_bad_options_are_one_line_and_exit_2(tmp_path, capsys, args, message):
+    assert bm.main(["--out", str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "jobs").exists()
+
+
+def test_list_tasks_prints_every_task_name(capsys):
+    assert bm.main(["--out", "unused", "--list-tasks"]) == 0
+    assert capsys.readouterr().out.split() == [t.name for t in bm.default_tasks()]
