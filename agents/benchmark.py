@@ -38,12 +38,15 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from agents._common import ALGOS, DEFAULT_ENV_ID, HELD_OUT_SEED
 from gear_env import _validate as v
+
+if TYPE_CHECKING:
+    from agents.controllers import EnvInfo
 
 MODES = ("frequency", "damping")
 OMEGAS = (0.64, 1.2, "chaotic")
@@ -51,7 +54,8 @@ VARIANCES = (0.0, 0.000522, 0.00522)  # the paper's levels (MODEL.md)
 CLASSICAL = ("no-control", "random", "static-detuning", "max-damping", "delayed-feedback")
 #: Pyragas gain K and delay p per control mode: the best of the grid K ∈ {0.25 .. 4},
 #: p ∈ {1 .. 4} on 5 tuning episodes (seeds 2,000,000 on) at ω0 = 1.2, variance 0.00522,
-#: published in docs/results/results.json ("delayed_feedback" → "best") before this layout.
+#: published in docs/results/results.json ("delayed_feedback" → "best") before this layout;
+#: :func:`tune_delayed_feedback` reproduces the search.
 DELAYED_FEEDBACK = {"frequency": {"gain": 0.5, "delay": 2}, "damping": {"gain": 0.25, "delay": 1}}
 DEFAULT_SEEDS = 5
 DEFAULT_EPISODES = 10
@@ -174,6 +178,72 @@ def parse_budget(text: str | None) -> dict[str, int]:
         v.choice("--budget", algo, ALGOS)
         out[algo] = v.integer_at_least(f"--budget {algo}", steps.strip(), 1)
     return out
+
+
+# ----------------------------------------------------------------------------- tuning
+
+#: Delayed-feedback tuning uses its own seeds, disjoint from training and evaluation.
+TUNE_SEED = 2_000_000
+DF_GAINS = (0.25, 0.5, 1.0, 2.0, 4.0)
+DF_DELAYS = (1, 2, 3, 4)
+TARGET = {"omega0": 1.2, "variance": 0.00522}
+
+
+def tune_delayed_feedback(
+    control: str,
+    *,
+    gains: Sequence[float] = DF_GAINS,
+    delays: Sequence[int] = DF_DELAYS,
+    episodes: int = 5,
+    seed: int = TUNE_SEED,
+    env_kwargs: Mapping[str, Any] = TARGET,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """Grid-search the Pyragas gain K and delay p on tuning seeds at the target case.
+
+    The criterion is the regular fraction (exponent < 0), then the lower mean effort,
+    then the env's mean return, on ``episodes`` episodes from seed ``seed`` on, which no
+    training or evaluation run uses.
+
+    Returns:
+        ``(best, rows)``: best ``{"gain", "delay"}`` and one row per grid point with its
+        mean_return, regular_fraction, mean_effort, mean_dispersion and the residual
+        control signal mean |a| over the second half of the episodes.
+    """
+    from agents._common import make_env
+    from agents.controllers import EnvInfo, make_controller
+    from agents.evaluate import evaluate
+
+    env = make_env(DEFAULT_ENV_ID, {**env_kwargs, "control": control})
+    info = EnvInfo.from_env(env)
+    rows = []
+    for p in delays:
+        if p >= info.history:
+            continue
+        for k in gains:
+            ctl = make_controller("delayed-feedback", info, gain=k, delay=p)
+            res = evaluate(ctl, env=env, episodes=episodes, seed=seed)
+            rows.append({"gain": k, "delay": p, **_metrics(res), "residual": _residual(res, info)})
+    env.close()
+    # Regularise first, cheaply second (the same order as static detuning's design);
+    # the env's return breaks the remaining ties.
+    best = max(rows, key=lambda r: (r["regular_fraction"], -r["mean_effort"], r["mean_return"]))
+    return {"gain": best["gain"], "delay": best["delay"]}, rows
+
+
+def _residual(res, info: EnvInfo) -> float:
+    """Mean |control action| over the second half of the episodes (0 if it vanished)."""
+    vals = []
+    for ep in res.per_episode:
+        a = ep.actions[ep.actions.shape[0] // 2 :]
+        neutral = info.neutral_action()
+        vals.append(float(np.mean(np.abs(a - neutral))))
+    return float(np.mean(vals))
+
+
+def _metrics(res) -> dict[str, Any]:
+    # Every scalar metric evaluate() reports: its names are data (new keys pass through).
+    return {k: x for k, x in res.to_dict().items()
+            if isinstance(x, (int, float)) and not isinstance(x, bool) and k not in ("episodes", "seed")}
 
 
 # ----------------------------------------------------------------------------- jobs
