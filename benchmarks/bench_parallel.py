@@ -34,7 +34,7 @@ def _same(a, b) -> bool:
                for k in ("lyapunov", "regime", "dispersion", "diverged"))
 
 
-def bench_map(quick: bool) -> None:
+def bench_map(quick: bool, repeats: int) -> None:
     from gear_env.analysis.chaosmap import chaos_map, map_chunk
     from gear_env.params import ModelParams
 
@@ -47,24 +47,30 @@ def bench_map(quick: bool) -> None:
               steps_per_period=128)
     cells = n_om * n_var * seeds
     print(f"map: {n_om} ω × {n_var} variances × {seeds} seeds = {cells} trajectories, N = 128, "
-          f"300 + 700 periods, chunks of 16 ω")
-    t = time.perf_counter()
-    l1 = chaos_map(None, workers=1, **grid)
-    t_l1 = time.perf_counter() - t
-    t = time.perf_counter()
-    l2 = chaos_map(None, workers=2, **grid)
-    t_l2 = time.perf_counter() - t
+          f"300 + 700 periods, chunks of 16 ω; best of {repeats} interleaved repeats")
     import ray
 
-    t = time.perf_counter()
-    ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
-    t_init = time.perf_counter() - t
-    try:
+    # Interleaved repeats, best of each: the machine is shared, and a burst of someone
+    # else's load would otherwise land on one backend only.
+    best = {"l1": np.inf, "l2": np.inf, "r2": np.inf}
+    arrays = {}
+    t_init = np.inf
+    for _ in range(repeats):
+        for key, kw in (("l1", dict(workers=1)), ("l2", dict(workers=2))):
+            t = time.perf_counter()
+            arrays[key] = chaos_map(None, **kw, **grid)
+            best[key] = min(best[key], time.perf_counter() - t)
         t = time.perf_counter()
-        r2 = chaos_map(None, backend="ray", **grid)
-        t_r2 = time.perf_counter() - t
-    finally:
-        ray.shutdown()
+        ray.init(num_cpus=2, include_dashboard=False, _node_ip_address="127.0.0.1", log_to_driver=False)
+        t_init = min(t_init, time.perf_counter() - t)
+        try:
+            t = time.perf_counter()
+            arrays["r2"] = chaos_map(None, backend="ray", **grid)
+            best["r2"] = min(best["r2"], time.perf_counter() - t)
+        finally:
+            ray.shutdown()
+    l1, l2, r2 = arrays["l1"], arrays["l2"], arrays["r2"]
+    t_l1, t_l2, t_r2 = best["l1"], best["l2"], best["r2"]
     ident = _same(l1, l2) and _same(l2, r2)
     print(f"  {'backend':<28s} {'wall [s]':>9s} {'per trajectory [ms]':>20s}")
     for name, sec in (("local, 1 worker", t_l1), ("local, 2 workers", t_l2),
@@ -158,8 +164,9 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smaller map and fewer budgets")
     p.add_argument("--skip-jobs", action="store_true", help="only the map")
+    p.add_argument("--repeats", type=int, default=2, help="interleaved repeats of each map run (best kept)")
     args = p.parse_args()
-    bench_map(args.quick)
+    bench_map(args.quick, args.repeats)
     if not args.skip_jobs:
         bench_jobs(args.quick)
 

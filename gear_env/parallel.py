@@ -90,16 +90,35 @@ def _ray_init(address: str | None, workers: int):
 
     if ray.is_initialized():
         return ray, False
+    if address is not None and address != "auto":
+        _probe(address)
     try:
+        import logging
+
         if address is None:
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
-                     _node_ip_address="127.0.0.1")
+                     _node_ip_address="127.0.0.1", logging_level=logging.WARNING)
         else:
-            ray.init(address=address, log_to_driver=False)
+            ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
     except (ConnectionError, RuntimeError, TimeoutError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ValueError(f"`address` = {address!r} does not reach a Ray cluster ({first}).") from None
     return ray, True
+
+
+def _probe(address: str, timeout: float = 3.0) -> None:
+    """Fail fast on a HOST:PORT with nothing listening (Ray itself retries for minutes)."""
+    import socket
+
+    host, port = address.removeprefix("ray://").rsplit(":", 1)
+    try:
+        with socket.create_connection((host, int(port)), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise ValueError(
+            f"`address` = {address!r} does not reach a Ray cluster ({exc.strerror or exc}); "
+            "expected the HOST:PORT printed by `ray start --head`."
+        ) from None
 
 
 def run_jobs(

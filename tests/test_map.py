@@ -100,7 +100,9 @@ def test_paper_variances_are_the_model_levels():
      ({"--param-min": "-0.1"}, "`--param-min` must be >= 0 for the variance"),
      ({"--backend": "spark"}, "`--backend` must be one of 'local', 'ray'"),
      ({"--address": "nowhere"}, "needs `--backend` 'ray'"),
-     ({"--backend": "ray", "--address": "not an address"}, "`address` must be 'auto' or HOST:PORT")],
+     ({"--backend": "ray", "--address": "not an address"}, "`address` must be 'auto' or HOST:PORT"),
+     # Port 1 on the loopback: nothing listens there, the connection is refused at once.
+     ({"--backend": "ray", "--address": "127.0.0.1:1"}, "does not reach a Ray cluster")],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, change, message):
     args = list(SMALL)
