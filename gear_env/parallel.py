@@ -208,7 +208,15 @@ def _run_ray(fn, jobs, address, workers, results, bar, on_result) -> None:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
                 i = refs[ref]
-                results[i] = ray.get(ref)
+                try:
+                    results[i] = ray.get(ref)
+                except ray.exceptions.RayTaskError as exc:
+                    # Re-raise what the job raised (e.g. a one-sentence ValueError), as the
+                    # local backend does, not Ray's wrapper with the remote traceback.
+                    cause = getattr(exc, "cause", None)
+                    if isinstance(cause, Exception):
+                        raise cause from None
+                    raise
                 if on_result is not None:
                     on_result(i, results[i])
                 bar.update(1)
