@@ -82,6 +82,14 @@ def test_ray_and_local_give_the_same_job_results(ray_session):
         assert np.array_equal(x["lyapunov"], y["lyapunov"])
 
 
+def test_a_job_error_surfaces_unchanged_from_both_backends(ray_session):
+    bad = [dict(params=ModelParams(), omegas=[0.8], variance=-1.0, seed=0, transient=1,
+                n_periods=64, steps_per_period=32)]
+    for backend in ("local", "ray"):
+        with pytest.raises(ValueError, match=r"^`variance` must be a finite number >= 0, got -1.0.$"):
+            parallel.run_jobs(map_chunk, bad, backend=backend, workers=1, progress=False)
+
+
 def test_a_diverging_cell_is_marked_not_raised():
     # k71 = 1e4 makes the mesh 100x stiffer: 8 RK4 steps per period blow up (checked:
     # lyapunov() refuses it as non-finite), while k71 = 1 is the MODEL.md default.

@@ -155,20 +155,29 @@ def map_chunk(*, params: ModelParams, omegas: list[float], variance: float, seed
     disp = np.full(n, np.nan)
     try:
         rows = list(_regime.classify_sweep(params, omegas, **kw))
-    except (ValueError, ArithmeticError):
+    except (ValueError, ArithmeticError) as exc:
+        if not _diverged(exc):
+            raise  # bad input, not a diverging integration
         # The kernel's state left the finite numbers somewhere in the chunk (the sweep
         # refuses the whole batch): classify cell by cell to keep the others.
         rows = []
         for w in omegas:
             try:
                 rows.append(_regime.classify_sweep(params, [w], **kw)[0])
-            except (ValueError, ArithmeticError):
+            except (ValueError, ArithmeticError) as exc:
+                if not _diverged(exc):
+                    raise
                 rows.append(None)
     for i, r in enumerate(rows):
         if r is None or not (math.isfinite(r.lyapunov) and math.isfinite(r.dispersion)):
             continue
         lam[i], reg[i], disp[i] = r.lyapunov, REGIME_CODES[r.regime], r.dispersion
     return {"lyapunov": lam, "regime": reg, "dispersion": disp, "diverged": reg == DIVERGED_CODE}
+
+
+def _diverged(exc: Exception) -> bool:
+    """Whether ``exc`` reports a diverging integration (today's ValueError, or a DivergenceError)."""
+    return type(exc).__name__ == "DivergenceError" or "diverge" in str(exc)
 
 
 def _spec_key(params, omegas, param, values, seeds, opts, chunk) -> str:
@@ -338,8 +347,9 @@ def map_figure(cmap: ChaosMap, path, *, title: str | None = None) -> Path:
         if cmap.param == "variance":
             for var in PAPER_VARIANCES:
                 if cmap.values.min() <= var <= cmap.values.max():
-                    ax.axhline(var, color="k", ls="--", lw=0.8)
-                    ax.annotate(f"{var:g}", (cmap.omega[0], var), fontsize=7, va="bottom")
+                    ax.axhline(var, color="tab:green", ls="--", lw=1.0)  # visible on both colour maps
+                    ax.annotate(f"paper: {var:g}", (cmap.omega[0], var), fontsize=7, va="bottom",
+                                color="tab:green")
     axes[0].set_ylabel(cmap.param)
     o = cmap.options
     fig.suptitle(title or f"gear_env chaos map: ω × {cmap.param}, {cmap.seeds.size} seed(s), "
