@@ -1,6 +1,7 @@
 """gear_env: nonlinear helical-gear dynamics, chaos analysis and a Gymnasium benchmark.
 
-Importing the package registers ``gear_env/HelicalGear-v0`` with Gymnasium.
+Importing the package registers ``gear_env/HelicalGear-v0`` and the task suite
+(:mod:`gear_env.suite`) with Gymnasium.
 """
 
 from __future__ import annotations
@@ -35,3 +36,7 @@ if ENV_ID not in registry:
         vector_entry_point="gear_env.envs.vector:HelicalGearVectorEnv",
         max_episode_steps=256,
     )
+
+from gear_env import suite as _suite  # noqa: E402
+
+_suite.register_all()  # the benchmark's task suite: gear_env/<Task>-<split>-v0

@@ -19,6 +19,7 @@ import numpy as np
 COMMAND_MODULES: tuple[str, ...] = (
     "gear_env.cli",
     "gear_env.analysis.commands",
+    "gear_env.suite",
 )
 
 

@@ -1,0 +1,247 @@
+"""The benchmark's task suite: registered, versioned train and test splits.
+
+Every split is its own Gymnasium id whose registered keyword defaults *are* the task,
+so ``gym.make(id)`` is all a client needs. The splits of one task share its ``task``
+name. A test split holds out what training never sees: operating points (ω0 windows,
+speed profiles), plant-parameter ranges and sensor-noise levels, and always the
+episode seeds (:data:`TEST_SEED`).
+
+Every task starts from the same chaotic gear. What varies is listed in the ``varies``
+field of each :class:`Split`, and ``gear-env suite`` prints the table:
+
+- ``Fixed``: the fixed chaotic point of ``HelicalGear-v0`` (ω0 = 1.2, variance 0.00522).
+- ``Windows``: generalisation over the chaotic ω windows: train in 1.19–1.23, test in
+  the held-out window 1.53–1.58 and in the extrapolated range 1.24–1.28.
+- ``RunUp``: a speed profile that runs up into a chaotic window, dwells there while
+  crossing it slowly, and coasts down; the test profile crosses the other window.
+- ``Plant``: an unknown plant. μ, the damping ratios, f_at and the stiffness mode are
+  drawn per episode and hidden from the agent; the test ranges are held out.
+- ``Sensing``: only x13 (the transmission error) is observed, with sensor noise, and the
+  actuator is rate-limited; the test split has more sensor noise and other ω0.
+- ``Damping``: damping control with a budget (Δξ ≤ 0.007) small enough that random
+  damping does not regularise the gear.
+
+Why these numbers: the windows are those of
+``gear_env.analysis.regime.chaotic_windows(variance=0.00522, steps_per_period=128)``
+(1.19–1.28 and 1.52–1.59); the plant ranges keep the gear chaotic at ω0 ≈ 1.2 (larger
+damping or a smaller f_at make it periodic by itself, which would make the task
+trivial); the difficulty of each test split (``no-control`` and ``random`` at most 0.3
+closed-loop regular) is measured by ``python -m agents.suite_reference`` and reported
+in the README's suite table.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+#: First episode seed of every evaluation on a test split (held out from training,
+#: which uses seeds from 0 and ``agents.evaluate``'s default 1_000_000 for train splits).
+TEST_SEED = 2_000_000
+#: Version of the suite; bumped whenever a registered default changes.
+VERSION = 0
+#: Steps per episode of every suite task (the ``TimeLimit`` of ``gym.make``).
+EPISODE_STEPS = 256
+ENTRY_POINT = "gear_env.envs.helical_gear:HelicalGearEnv"
+VECTOR_ENTRY_POINT = "gear_env.envs.vector:HelicalGearVectorEnv"
+
+# The chaotic windows of the default model at the default noise (see the module doc).
+_TRAIN_WINDOW = (1.19, 1.23)
+_HELD_OUT_WINDOW = (1.53, 1.58)
+_EXTRAPOLATED = (1.24, 1.28)
+_NOISE = 0.00522  # paper: the middle variance level
+
+# Speed profiles, as (agent step, ω0) knots joined linearly: a run-up of 32 steps into
+# the window, a slow crossing of 192 steps, and a coast-down of 32 steps.
+_PROFILE_TRAIN = ((0, 1.10), (32, 1.19), (224, 1.27), (256, 1.15))
+_PROFILE_TEST = ((0, 1.45), (32, 1.52), (224, 1.59), (256, 1.50))
+
+# Per-episode plant draws (hidden from the agent): uniform ranges, and the stiffness
+# mode with equal probability. ``xi_scale`` multiplies every damping ratio ξ_i1, ξ_i2.
+_PLANT_TRAIN = {
+    "mu": (0.0, 0.3),
+    "xi_scale": (0.85, 1.05),
+    "f_at": (0.2, 0.23),
+    "stiffness": ("constant", "contact-length"),
+}
+_PLANT_TEST = {
+    "mu": (0.3, 0.5),
+    "xi_scale": (0.8, 0.85),
+    "f_at": (0.23, 0.25),
+    "stiffness": ("constant", "contact-length"),
+}
+
+
+@dataclass(frozen=True)
+class Split:
+    """One registered split of a suite task.
+
+    Attributes:
+        id: The Gymnasium id, ``gear_env/<Task>-<split>-v<VERSION>``.
+        task: The task name, shared by its splits.
+        split: "train", "test" or "test-extrapolated".
+        description: One sentence: what the agent faces.
+        varies: What varies between episodes (and what the test holds out).
+        kwargs: The registered env keywords: the task itself.
+        eval_seed: First seed of evaluation episodes on this split.
+    """
+
+    id: str
+    task: str
+    split: str
+    description: str
+    varies: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    eval_seed: int = TEST_SEED
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON record of ``gear-env suite --json``."""
+        return {"id": self.id, "task": self.task, "split": self.split, "description": self.description}
+
+
+def _id(task: str, split: str) -> str:
+    name = {"train": "train", "test": "test", "test-extrapolated": "extrap"}[split]
+    return f"gear_env/{task}-{name}-v{VERSION}"
+
+
+def _split(task, split, description, varies, eval_seed=TEST_SEED, **kwargs) -> Split:
+    return Split(_id(task, split), task, split, description, varies, kwargs, eval_seed)
+
+
+SPLITS: tuple[Split, ...] = (
+    _split(
+        "Fixed", "train", "Keep the gear periodic at the fixed chaotic point ω0 = 1.2 (today's v0 task).",
+        "Δω noise only", eval_seed=1_000_000, omega0=1.2, variance=_NOISE,
+    ),
+    _split(
+        "Fixed", "test", "The fixed chaotic point on held-out episode seeds.",
+        "Δω noise only; held-out seeds", omega0=1.2, variance=_NOISE,
+    ),
+    _split(
+        "Windows", "train", "Regularise any ω0 of the chaotic window 1.19–1.23.",
+        "ω0 ~ U(1.19, 1.23)", eval_seed=1_000_000, omega0=_TRAIN_WINDOW, variance=_NOISE,
+    ),
+    _split(
+        "Windows", "test", "Regularise the held-out chaotic window 1.53–1.58.",
+        "ω0 ~ U(1.53, 1.58), a window never trained on", omega0=_HELD_OUT_WINDOW, variance=_NOISE,
+    ),
+    _split(
+        "Windows", "test-extrapolated", "Regularise ω0 beyond the trained range, 1.24–1.28.",
+        "ω0 ~ U(1.24, 1.28), extrapolated", omega0=_EXTRAPOLATED, variance=_NOISE,
+    ),
+    _split(
+        "RunUp", "train", "Keep the gear periodic while the speed runs up into, across and out of a chaotic window.",
+        "ω0 profile 1.10 → 1.19 → 1.27 → 1.15", eval_seed=1_000_000,
+        scenario="profile", profile=_PROFILE_TRAIN, variance=_NOISE,
+    ),
+    _split(
+        "RunUp", "test", "The same manoeuvre across the held-out window 1.52–1.59.",
+        "ω0 profile 1.45 → 1.52 → 1.59 → 1.50, never trained on",
+        scenario="profile", profile=_PROFILE_TEST, variance=_NOISE,
+    ),
+    _split(
+        "Plant", "train", "Regularise a gear whose friction, damping, TE amplitude and stiffness are unknown.",
+        "μ ∈ [0, 0.3], ξ × [0.85, 1.05], f_at ∈ [0.2, 0.23], stiffness mode, hidden; ω0 ∈ [1.19, 1.23]",
+        eval_seed=1_000_000, omega0=_TRAIN_WINDOW, variance=_NOISE, plant=_PLANT_TRAIN,
+    ),
+    _split(
+        "Plant", "test", "The unknown plant drawn from held-out parameter ranges.",
+        "μ ∈ [0.3, 0.5], ξ × [0.8, 0.85], f_at ∈ [0.23, 0.25], hidden; ω0 ∈ [1.19, 1.23]",
+        omega0=_TRAIN_WINDOW, variance=_NOISE, plant=_PLANT_TEST,
+    ),
+    _split(
+        "Sensing", "train", "Control from a noisy transmission-error sensor through a rate-limited actuator.",
+        "observe x13 only, sensor noise σ = 0.02, |Δa| ≤ 0.1 per step; ω0 ∈ [1.19, 1.23]",
+        eval_seed=1_000_000, omega0=_TRAIN_WINDOW, variance=_NOISE, observe="x13",
+        sensor_noise=0.02, rate_limit=0.1,
+    ),
+    _split(
+        "Sensing", "test", "The same sensing and actuation with twice the sensor noise, on held-out ω0.",
+        "sensor noise σ = 0.04; ω0 ∈ [1.24, 1.28]",
+        omega0=_EXTRAPOLATED, variance=_NOISE, observe="x13", sensor_noise=0.04, rate_limit=0.1,
+    ),
+    _split(
+        "Damping", "train", "Regularise the gear with a small damping budget, Δξ ≤ 0.007.",
+        "ω0 ∈ [1.19, 1.23]", eval_seed=1_000_000, control="damping", max_damping=0.007,
+        omega0=_TRAIN_WINDOW, variance=_NOISE,
+    ),
+    _split(
+        "Damping", "test", "The damping budget on the held-out window 1.53–1.58.",
+        "ω0 ∈ [1.53, 1.58], never trained on", control="damping", max_damping=0.007,
+        omega0=_HELD_OUT_WINDOW, variance=_NOISE,
+    ),
+)
+
+TASKS: tuple[str, ...] = tuple(dict.fromkeys(s.task for s in SPLITS))
+
+
+def get(env_id: str) -> Split:
+    """The split registered as ``env_id``.
+
+    Raises:
+        ValueError: If ``env_id`` is not a suite id.
+    """
+    for s in SPLITS:
+        if s.id == env_id:
+            return s
+    ids = ", ".join(s.id for s in SPLITS)
+    raise ValueError(f"`env_id` must be a suite id ({ids}), got {env_id!r}.")
+
+
+def splits_of(task: str) -> tuple[Split, ...]:
+    """The splits of one task, train first.
+
+    Raises:
+        ValueError: If ``task`` is not a suite task.
+    """
+    found = tuple(s for s in SPLITS if s.task == task)
+    if not found:
+        raise ValueError(f"`task` must be one of {', '.join(TASKS)}, got {task!r}.")
+    return found
+
+
+def register_all() -> None:
+    """Register every split with Gymnasium (idempotent; done on ``import gear_env``)."""
+    from gymnasium.envs.registration import register, registry
+
+    for s in SPLITS:
+        if s.id not in registry:
+            register(
+                id=s.id,
+                entry_point=ENTRY_POINT,
+                vector_entry_point=VECTOR_ENTRY_POINT,
+                max_episode_steps=EPISODE_STEPS,
+                kwargs=dict(s.kwargs),
+            )
+
+
+# ----------------------------------------------------------------------------------
+# gear-env suite
+# ----------------------------------------------------------------------------------
+
+
+def _suite(args) -> int:
+    if args.json:
+        sys.stdout.write(json.dumps([s.as_dict() for s in SPLITS], allow_nan=False) + "\n")
+        return 0
+    width = max(len(s.id) for s in SPLITS)
+    print(f"{'id':<{width}}  {'split':<17}  varies")
+    for s in SPLITS:
+        print(f"{s.id:<{width}}  {s.split:<17}  {s.varies}")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``suite`` subcommand to ``gear-env``."""
+    p = subparsers.add_parser(
+        "suite",
+        help="list the benchmark's registered tasks and their train/test splits",
+        description=(
+            "List every registered suite id with its task, split and what varies. Each id "
+            "works with gymnasium.make as it is: its registered defaults are the task."
+        ),
+    )
+    p.add_argument("--json", action="store_true", help='print a JSON list of {"id", "task", "split", "description"}')
+    p.set_defaults(func=_suite)
