@@ -283,7 +283,8 @@ def test_continuous_rhs_matches_oracle_with_quadrature(geometry):
         got = dyn.make_rhs(p, omega)(t, x)
         # The quadrature error QUAD_TOL in λ, Λ, κ enters through μ λ M, μ Λ M and κ f.
         f = abs(oracle_backlash(x[12], p.b))
-        bound = QUAD_TOL * (1 + p.mu) * (sum(p.k2_values) + p.k71) * f + QUAD_TOL * p.mu * 2 * sum(p.xi2) * abs(x[13])
+        bound = QUAD_TOL * (1 + p.mu) * (sum(p.k2_values) + p.k71) * f
+        bound += QUAD_TOL * p.mu * 2 * sum(p.xi2) * abs(x[13])
         assert np.all(np.abs(got - want) <= 3 * bound + RTOL * scale), trial
 
 
