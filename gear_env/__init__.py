@@ -21,9 +21,10 @@ if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
 
 from gymnasium.envs.registration import register, registry  # noqa: E402
 
+from gear_env._validate import DivergenceError  # noqa: E402
 from gear_env.params import GearGeometry, ModelParams  # noqa: E402
 
-__all__ = ["GearGeometry", "ModelParams", "__version__"]
+__all__ = ["DivergenceError", "GearGeometry", "ModelParams", "__version__"]
 __version__ = "0.1.0"
 
 ENV_ID = "gear_env/HelicalGear-v0"

@@ -11,6 +11,8 @@ import math
 from collections.abc import Iterable
 from typing import Any
 
+import numpy as np
+
 
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool):
@@ -74,3 +76,86 @@ def choice(name: str, value: Any, options: Iterable[str]) -> str:
         listed = ", ".join(repr(o) for o in opts)
         raise ValueError(f"`{name}` must be one of {listed}, got {value!r}.")
     return value
+
+
+# ----------------------------------------------------------------------------------
+# Divergence (issue 11): a run that blows up is reported, never returned as NaN
+# ----------------------------------------------------------------------------------
+
+DIVERGENCE_LIMIT = 1e3  # |x| beyond this counts as blown up: the env's limit
+# RK4 is stable for |λ h| < 2.78; the fastest mode of the default model has
+# |λ| ≈ sqrt(k71 + k22 + k52) ≈ 1.25, so steps h = 2π/(Ω N) above 1 are the likely
+# cause of a blow-up (measured: N = 256 diverges for ω ≤ 0.008, h ≥ 3.1).
+COARSE_STEP = 1.0
+
+
+class DivergenceError(ValueError):
+    """The integration left the finite, bounded region (|x| ≤ 1e3) of the model.
+
+    Attributes:
+        period: 1-based mesh period at whose end the state was first non-finite or
+            beyond `DIVERGENCE_LIMIT`.
+        cause: What went wrong, in words (names ω and the step when it is the step).
+        fix: What to change.
+        omega: The nominal mesh frequency of the run.
+    """
+
+    def __init__(self, period: int, cause: str, fix: str, omega: float | None = None):
+        self.period = int(period)
+        self.cause = cause
+        self.fix = fix
+        self.omega = omega
+        super().__init__(f"diverged at period {self.period}: {cause}; {fix}.")
+
+
+def bad_rows(states) -> np.ndarray:
+    """Boolean mask over the last axis' rows: non-finite or |x| > `DIVERGENCE_LIMIT`."""
+    s = np.asarray(states, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        return ~np.all(np.isfinite(s) & (np.abs(s) <= DIVERGENCE_LIMIT), axis=-1)
+
+
+def divergence_error(period: int, omega: float, steps_per_period: int, state=None) -> DivergenceError:
+    """The `DivergenceError` for a run at ω with N steps that broke down at ``period``."""
+    h = 2.0 * math.pi / (omega * steps_per_period)
+    if state is not None and np.all(np.isfinite(state)):
+        what = f"|x| reached {float(np.max(np.abs(state))):.3g} > {DIVERGENCE_LIMIT:g}"
+    else:
+        what = "the state became non-finite"
+    if h > COARSE_STEP:
+        need = math.ceil(2.0 * math.pi / (omega * COARSE_STEP))
+        return DivergenceError(
+            period,
+            f"ω = {omega:g} with {steps_per_period} steps per period is too coarse "
+            f"(RK4 step h = 2π/(ωN) = {h:.3g} in τ; {what})",
+            f"raise `steps_per_period` to at least {need}",
+            omega,
+        )
+    return DivergenceError(
+        period,
+        f"at ω = {omega:g} {what} with a fine step (h = {h:.3g})",
+        "check the model parameters (forcing f_at Ω², damping) and the initial state",
+        omega,
+    )
+
+
+def locate_divergence(x0, omegas, params, steps_per_period: int) -> tuple[int, np.ndarray]:
+    """Re-run one trajectory, recording every period; return (1-based period, state).
+
+    Only called after a run was found diverged, so its cost is that of the run once.
+    """
+    from gear_env import dynamics as dyn  # deferred: dynamics imports this module
+
+    om = np.asarray(omegas, dtype=np.float64)
+    pts = dyn.period_map(x0, om, params=params, steps_per_period=steps_per_period)
+    bad = np.flatnonzero(bad_rows(pts))
+    k = int(bad[0]) if bad.size else om.shape[0] - 1
+    return k + 1, pts[k]
+
+
+def check_run(states, *, x0, omegas, params, steps_per_period: int, omega: float) -> None:
+    """Raise `DivergenceError` if any row of ``states`` (from the run x0, omegas) diverged."""
+    if not np.any(bad_rows(states)):
+        return
+    period, state = locate_divergence(x0, omegas, params, steps_per_period)
+    raise divergence_error(period, omega, steps_per_period, state)

@@ -1,9 +1,11 @@
 """The ``gear-env`` command line.
 
 Each subcommand lives in a module listed in `COMMAND_MODULES` that exposes
-``register(subparsers)``; the parsers it adds set ``func(args) -> int``. A
-``ValueError`` raised by a command (bad input) is printed as one line on stderr and
-exits with code 2, the same code argparse uses for malformed options.
+``register(subparsers)``; the parsers it adds set ``func(args) -> int``.
+
+Exit codes: 0 success; 2 bad input (a ``ValueError`` from a command, or a malformed
+option), printed as ONE line on stderr; 3 a run that diverged
+(``gear_env.DivergenceError``), one line naming the period, the cause and the fix.
 """
 
 from __future__ import annotations
@@ -13,8 +15,74 @@ import importlib
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
+
+EXIT_BAD_INPUT = 2
+EXIT_DIVERGED = 3
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line on stderr and exit 2 (no usage dump)."""
+
+    def error(self, message: str):  # noqa: D102  (argparse's hook)
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def output_path(option: str, value, suffixes: tuple[str, ...]) -> Path:
+    """Check a file to be written BEFORE the work starts; return it as a Path.
+
+    Args:
+        option: The option's name as typed (for the message), e.g. ``"--out"``.
+        value: The path given.
+        suffixes: Accepted extensions, e.g. ``(".png", ".pdf")``.
+
+    Raises:
+        ValueError: If the extension is not one of ``suffixes``, the path is a
+            directory, or its parent directory does not exist or is not writable.
+    """
+    import os
+
+    path = Path(value)
+    if path.suffix.lower() not in suffixes:
+        raise ValueError(
+            f"`{option}` must end in {' or '.join(suffixes)}, got {str(value)!r}."
+        )
+    if path.is_dir():
+        raise ValueError(f"`{option}` must be a file, got the directory {str(value)!r}.")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ValueError(
+            f"`{option}` must be in an existing directory, got {str(value)!r} "
+            f"({str(parent)!r} does not exist)."
+        )
+    if not os.access(parent, os.W_OK):
+        raise ValueError(f"`{option}` must be in a writable directory, got {str(value)!r}.")
+    return path
+
+
+def output_dir(option: str, value) -> Path:
+    """Check an output directory (created later) BEFORE the work starts."""
+    import os
+
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"`{option}` must be a directory, got the file {str(value)!r}.")
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK):
+        raise ValueError(
+            f"`{option}` must be creatable, got {str(value)!r} ({str(probe)!r} is not writable)."
+        )
+    return path
+
+
+def dump_json(obj) -> None:
+    """Print ``obj`` as one line of strict JSON (NaN/inf raise instead of printing)."""
+    json.dump(obj, sys.stdout, allow_nan=False)
+    sys.stdout.write("\n")
 
 COMMAND_MODULES: tuple[str, ...] = (
     "gear_env.cli",
@@ -84,11 +152,11 @@ def _poincare(args: argparse.Namespace) -> int:
     periods = v.integer_at_least("--periods", args.periods, 1)
     rng = np.random.default_rng(seed)
     omegas = mesh_frequencies(omega, variance, transient + periods, rng)
-    pts = dyn.period_map(np.zeros(dyn.N_STATE), omegas, params=params, steps_per_period=steps, record=periods)
+    x0 = np.zeros(dyn.N_STATE)
+    pts = dyn.period_map(x0, omegas, params=params, steps_per_period=steps, record=periods)
+    v.check_run(pts, x0=x0, omegas=omegas, params=params, steps_per_period=steps, omega=omega)
     if args.json:
-        out = {"omega": omega, "mu": params.mu, "variance": variance, "points": pts.tolist()}
-        json.dump(out, sys.stdout)
-        sys.stdout.write("\n")
+        dump_json({"omega": omega, "mu": params.mu, "variance": variance, "points": pts.tolist()})
         return 0
     print(
         f"# Poincaré points (θ ≡ 0 mod 2π), ω = {omega}, μ = {params.mu}, variance = {variance}, "
@@ -120,7 +188,7 @@ def register(subparsers) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The full ``gear-env`` parser, with every registered subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="gear-env",
         description="Helical-gear dynamics: Poincaré maps, bifurcations, Lyapunov exponents, regimes.",
     )
@@ -144,8 +212,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except ValueError as exc:
-        print(f"gear-env {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        from gear_env._validate import DivergenceError
+
+        # API messages name `steps_per_period`; the user typed --steps-per-period.
+        msg = str(exc).replace("`steps_per_period`", "--steps-per-period")
+        print(f"gear-env {args.command}: error: {msg}", file=sys.stderr)
+        return EXIT_DIVERGED if isinstance(exc, DivergenceError) else EXIT_BAD_INPUT
     except BrokenPipeError:
         # The reader (e.g. `| head`) went away: not an error of ours.
         sys.stderr.close()

@@ -17,6 +17,10 @@ parameter value the Poincaré map (θ ≡ 0) is iterated ``transient`` periods a
 Under noise every value draws its Δω sequence from a fresh ``default_rng(seed)``
 (common random numbers, as in :func:`~.lyapunov.lyapunov_sweep`), so the diagram is
 not made rough by different noise at neighbouring values.
+
+A value whose run diverges (non-finite state or |x| > 1e3, ``_validate.DIVERGENCE_LIMIT``)
+does not fail the sweep: its points are NaN, it is flagged in
+``BifurcationResult.diverged``, and a continuation restarts from ``u0`` at the next value.
 """
 
 from __future__ import annotations
@@ -36,11 +40,16 @@ from gear_env.params import ModelParams
 
 DIRECTIONS = ("up", "down", "both")
 _rk4_period = dyn.rk4_period
+_LIMIT = v.DIVERGENCE_LIMIT
 
 
 @njit(cache=True)
-def _continuation(x, omegas, coefs, tab, n_steps, transient, out):
-    """Carry ``x`` through the values in order: omegas (W, T+N), coefs (W, NC)."""
+def _continuation(x, x0, omegas, coefs, tab, n_steps, transient, out):
+    """Carry ``x`` through the values in order: omegas (W, T+N), coefs (W, NC).
+
+    After a value whose state left |x| ≤ `_LIMIT` (or became NaN), ``x`` restarts from
+    ``x0``, so one diverged value does not poison the rest of the sweep.
+    """
     k1 = np.empty(14)
     k2 = np.empty(14)
     k3 = np.empty(14)
@@ -54,13 +63,20 @@ def _continuation(x, omegas, coefs, tab, n_steps, transient, out):
                 j = k - transient
                 if j < n_keep:
                     out[w, j] = x
+        bad = False
+        for i in range(14):
+            if not abs(x[i]) <= _LIMIT:  # also true for NaN
+                bad = True
+        if bad:
+            for i in range(14):
+                x[i] = x0[i]
 
 
 @njit(cache=True, parallel=True)
-def _continuation_batch(X, omegas, coefs, tab, n_steps, transient, out):
+def _continuation_batch(X, x0, omegas, coefs, tab, n_steps, transient, out):
     """Run :func:`_continuation` for every sweep (direction) d in parallel."""
     for d in prange(X.shape[0]):
-        _continuation(X[d], omegas[d], coefs[d], tab, n_steps, transient, out[d])
+        _continuation(X[d], x0, omegas[d], coefs[d], tab, n_steps, transient, out[d])
 
 
 @dataclass(frozen=True)
@@ -78,6 +94,8 @@ class BifurcationResult:
         variance: Var(Δω).
         seed: Noise seed.
         meta: Other inputs (transient, steps per period, μ), for the saved file.
+        diverged: (W,) True where a run (any direction) diverged at that value; its
+            points are NaN. All False when none did.
     """
 
     parameter: str
@@ -89,6 +107,12 @@ class BifurcationResult:
     variance: float
     seed: int
     meta: dict = field(default_factory=dict)
+    diverged: np.ndarray | None = None
+
+    @property
+    def n_diverged(self) -> int:
+        """How many values diverged (their points are NaN)."""
+        return 0 if self.diverged is None else int(np.count_nonzero(self.diverged))
 
     def save(self, path) -> Path:
         """Write the diagram to ``path`` as ``.npz`` (``np.load`` reads it back)."""
@@ -107,6 +131,8 @@ class BifurcationResult:
             data["up"] = self.up
         if self.down is not None:
             data["down"] = self.down
+        if self.diverged is not None:
+            data["diverged"] = self.diverged
         try:
             np.savez_compressed(path, **data)
         except OSError as exc:
@@ -219,8 +245,9 @@ def bifurcation(
             )
             bar.update(e - s)
         bar.close()
+        diverged = _mark_diverged(up)
         return BifurcationResult(parameter, grid, up, None, "fresh", omega_fixed, variance,
-                                 int(seed), _meta(transient, steps, params))
+                                 int(seed), _meta(transient, steps, params), diverged)
     dirs = ["up", "down"] if direction == "both" else [direction]
     order = {"up": np.arange(grid.shape[0]), "down": np.arange(grid.shape[0])[::-1]}
     X = np.repeat(x0[None, :], len(dirs), axis=0)
@@ -231,18 +258,27 @@ def bifurcation(
         om_b = np.ascontiguousarray(np.stack([om[i] for i in idx]))
         co_b = np.ascontiguousarray(np.stack([coefs[i] for i in idx]))
         res = np.empty((len(dirs), e - s, n_points, 14))
-        _continuation_batch(X, om_b, co_b, tab, steps, transient, res)
+        _continuation_batch(X, x0, om_b, co_b, tab, steps, transient, res)
         for j, i in enumerate(idx):
             out[j, i] = res[j]
         bar.update(e - s)
     bar.close()
+    diverged = np.zeros(grid.shape[0], dtype=bool)
     for j, d in enumerate(dirs):
+        diverged |= _mark_diverged(out[j])
         if d == "up":
             up = out[j]
         else:
             down = out[j]
     return BifurcationResult(parameter, grid, up, down, direction, omega_fixed, variance,
-                             int(seed), _meta(transient, steps, params))
+                             int(seed), _meta(transient, steps, params), diverged)
+
+
+def _mark_diverged(points: np.ndarray) -> np.ndarray:
+    """(W,) mask of values whose points left |x| ≤ 1e3; their points become NaN in place."""
+    bad = np.any(v.bad_rows(points), axis=1)
+    points[bad] = np.nan
+    return bad
 
 
 def _meta(transient: int, steps: int, params: ModelParams) -> dict:

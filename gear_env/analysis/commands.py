@@ -1,16 +1,27 @@
 """``gear-env`` subcommands of the analysis: classify, lyapunov, bifurcation, timeseries, reproduce.
 
 Registered through ``gear_env.cli.COMMAND_MODULES``. Bad input raises ``ValueError``
-(one sentence naming the option); ``gear_env.cli.main`` prints it and exits with 2.
+(one sentence naming the option); ``gear_env.cli.main`` prints it and exits with 2. A
+run that diverges raises ``DivergenceError``: one line naming the period, the cause and
+the fix, exit 3 (``bifurcation`` instead marks and counts the diverged ω values).
+Output paths are checked before any integration starts; JSON is strict (no NaN).
 """
 
 from __future__ import annotations
 
-import json
 import sys
 
 from gear_env import _validate as v
-from gear_env.cli import add_model_options, model_from_args, operating_options_from_args
+from gear_env.cli import (
+    add_model_options,
+    dump_json,
+    model_from_args,
+    operating_options_from_args,
+    output_dir,
+    output_path,
+)
+
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def _classify(args) -> int:
@@ -23,8 +34,7 @@ def _classify(args) -> int:
     r = classify(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
                  n_periods=periods, steps_per_period=steps)
     if args.json:
-        json.dump(r.to_json(), sys.stdout)
-        sys.stdout.write("\n")
+        dump_json(r.to_json())
     else:
         period = "" if r.period is None else f" (period {r.period})"
         print(f"ω = {omega:g}, variance = {variance:g}: {r.regime}{period}; "
@@ -45,9 +55,8 @@ def _lyapunov(args) -> int:
     checkpoints = sorted({max(1, len(r.history) * q // 4) for q in (1, 2, 3, 4)})
     conv = [{"tau": float(r.tau[i - 1]), "exponent": float(r.history[i - 1])} for i in checkpoints]
     if args.json:
-        json.dump({"omega": omega, "variance": variance, "exponent": r.exponent,
-                   "per_period": r.per_period, "convergence": conv}, sys.stdout)
-        sys.stdout.write("\n")
+        dump_json({"omega": omega, "variance": variance, "exponent": r.exponent,
+                   "per_period": r.per_period, "convergence": conv})
     else:
         print(f"ω = {omega:g}, variance = {variance:g}: λ = {r.exponent:+.6f} per unit τ "
               f"({r.per_period:+.6f} per mesh period)")
@@ -72,6 +81,10 @@ def _bifurcation(args) -> int:
     points = v.integer_at_least("--points", args.points, 1)
     if args.out is None and args.data is None:
         raise ValueError("`--out` or `--data` must be given, got neither.")
+    if args.out is not None:
+        output_path("--out", args.out, FIGURE_SUFFIXES)
+    if args.data is not None:
+        output_path("--data", args.data, (".npz",))
     res = bifurcation(model_from_args(args), np.linspace(lo, hi, num), variance=variance, seed=seed,
                       transient=transient, n_points=points, steps_per_period=steps,
                       direction=args.direction, fresh=args.fresh,
@@ -80,6 +93,11 @@ def _bifurcation(args) -> int:
         print(f"wrote {res.save(args.data)}")
     if args.out is not None:
         print(f"wrote {bifurcation_figure(res, args.out)}")
+    if res.n_diverged:
+        bad = ", ".join(f"{w:g}" for w in res.values[res.diverged])
+        print(f"gear-env bifurcation: {res.n_diverged} of {res.values.shape[0]} ω values diverged "
+              f"(NaN in the data, left out of the figure): ω = {bad}; raise --steps-per-period "
+              "for low ω", file=sys.stderr)
     return 0
 
 
@@ -92,6 +110,7 @@ def _timeseries(args) -> int:
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
     points = v.integer_at_least("--points", args.points, periods)
+    output_path("--out", args.out, FIGURE_SUFFIXES)
     ts = time_series(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
                      n_periods=periods, n_points=points, steps_per_period=steps)
     print(f"wrote {timeseries_figure(ts, args.out)}")
@@ -101,6 +120,7 @@ def _timeseries(args) -> int:
 def _reproduce(args) -> int:
     from gear_env.analysis.reproduce import reproduce
 
+    output_dir("--out", args.out)
     path = reproduce(args.out, progress=not args.no_progress, quick=args.quick)
     print(f"wrote {path}")
     return 0
@@ -149,7 +169,7 @@ def register(subparsers) -> None:
     p.add_argument("--fresh", action="store_true", help="start every ω from the zero state")
     p.add_argument("--transient", type=int, default=300, help="transient periods per ω (default 300)")
     p.add_argument("--points", type=int, default=100, help="Poincaré points per ω (default 100)")
-    p.add_argument("--out", default=None, help="PNG figure to write")
+    p.add_argument("--out", default=None, help="figure to write (.png, .pdf or .svg)")
     p.add_argument("--data", default=None, help=".npz file to write")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_bifurcation)
@@ -163,7 +183,7 @@ def register(subparsers) -> None:
     p.add_argument("--transient", type=int, default=500, help="transient mesh periods (default 500)")
     p.add_argument("--periods", type=int, default=64, help="mesh periods of dense history (default 64)")
     p.add_argument("--points", type=int, default=500, help="Poincaré points (default 500)")
-    p.add_argument("--out", required=True, help="PNG figure to write")
+    p.add_argument("--out", required=True, help="figure to write (.png, .pdf or .svg)")
     p.set_defaults(func=_timeseries)
 
     p = subparsers.add_parser(

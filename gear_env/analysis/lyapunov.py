@@ -224,6 +224,7 @@ def lyapunov(
         A :class:`LyapunovResult`.
 
     Raises:
+        DivergenceError: If the run blows up (non-finite or |x| > 1e3), with its period.
         ValueError: For an invalid argument (one sentence naming it).
 
     Example:
@@ -244,10 +245,12 @@ def lyapunov(
     tab = dyn.mesh_tables(params, steps_per_period)
     points = np.empty((n_periods, NSTATE))
     hist = np.empty(-(-n_periods // renorm_every))
+    x_start = x.copy()
     s, tau, m = _benettin_core(
         x, omegas, coefs, tab, steps_per_period, transient, d0, renorm_every, points, hist
     )
-    _check_finite(x, omega)
+    v.check_run(np.vstack([points, x[None, :]]), x0=x_start, omegas=omegas, params=params,
+                steps_per_period=steps_per_period, omega=omega)
     return LyapunovResult(
         exponent=float(s / tau),
         history=hist[:m].copy(),
@@ -290,6 +293,7 @@ def finite_time_lyapunov(
         λ per unit nondimensional time over the P periods.
 
     Raises:
+        DivergenceError: If the run blows up (non-finite or |x| > 1e3), with its period.
         ValueError: For an invalid argument.
     """
     params = _params(params)
@@ -321,8 +325,10 @@ def finite_time_lyapunov(
     tab = dyn.mesh_tables(params, steps_per_period)
     points = np.empty((0, NSTATE))
     hist = np.empty(0)
+    x_start = x.copy()
     s, tau, _ = _benettin_core(x, om, coefs, tab, steps_per_period, 0, d0, 1, points, hist)
-    _check_finite(x, float(om[0]))
+    if np.any(v.bad_rows(x)):
+        _raise_divergence(x_start, om, params, coefs, steps_per_period)
     return float(s / tau)
 
 
@@ -366,6 +372,7 @@ def lyapunov_sweep(
         ``(exponents (W,), points (W, record, 14))``.
 
     Raises:
+        DivergenceError: If the run blows up (non-finite or |x| > 1e3), with its period.
         ValueError: For an invalid argument.
     """
     params = _params(params)
@@ -389,16 +396,22 @@ def lyapunov_sweep(
         X, om, coef, tab, steps_per_period, transient, d0, renorm_every, points, hist
     )
     for i in range(grid.shape[0]):
-        _check_finite(X[i], float(grid[i]))
+        if np.any(v.bad_rows(X[i])) or np.any(v.bad_rows(points[i])) or not np.isfinite(lam[i]):
+            period, state = v.locate_divergence(x0, om[i], params, steps_per_period)
+            raise v.divergence_error(period, float(grid[i]), steps_per_period, state)
     return lam, points
 
 
-def _check_finite(x: np.ndarray, omega: float) -> None:
-    if not np.all(np.isfinite(x)):
-        raise ValueError(
-            f"`omega` = {omega!r} makes the integration diverge (non-finite state); expected a "
-            "mesh frequency the RK4 step resolves (try a smaller omega or more steps_per_period)."
-        )
+def _raise_divergence(x0, omegas, params, coefs, steps_per_period) -> None:
+    """Find the first diverged period of a run with per-period coefficients and raise."""
+    tab = dyn.mesh_tables(params, steps_per_period)
+    x = np.array(x0, dtype=np.float64)
+    out = np.empty((1, NSTATE))
+    for k in range(omegas.shape[0]):
+        dyn.advance(x, omegas[k : k + 1], coefs[min(k, coefs.shape[0] - 1)], tab, steps_per_period, out)
+        if np.any(v.bad_rows(x)):
+            raise v.divergence_error(k + 1, float(omegas[0]), steps_per_period, x)
+    raise v.divergence_error(omegas.shape[0], float(omegas[0]), steps_per_period, x)
 
 
 def _grid(name: str, values) -> np.ndarray:

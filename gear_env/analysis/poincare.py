@@ -70,6 +70,7 @@ def poincare_section(
         A :class:`PoincareSection`.
 
     Raises:
+        DivergenceError: If the run blows up (non-finite or |x| > 1e3), with its period.
         ValueError: For an invalid argument.
     """
     params = _params(params)
@@ -80,4 +81,5 @@ def poincare_section(
     x0 = _state("u0", u0)
     om = mesh_frequencies(omega, variance, transient + n_points, np.random.default_rng(seed))
     pts = dyn.period_map(x0, om, params=params, steps_per_period=steps_per_period, record=n_points)
+    v.check_run(pts, x0=x0, omegas=om, params=params, steps_per_period=steps_per_period, omega=omega)
     return PoincareSection(pts, om[transient:], pts[-1].copy(), omega, variance)

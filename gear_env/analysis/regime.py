@@ -210,6 +210,12 @@ def classify(
     )[0]
 
 
+# chaotic_windows refuses larger variances up front: a standard deviation of 1 already
+# exceeds the swept ω range (0.46..1.6); the paper's largest level is 0.0522. Beyond it
+# the Ω draws reach f_at Ω² ≫ 1 and the sweep would only blow up after minutes of work.
+MAX_WINDOW_VARIANCE = 1.0
+
+
 def cache_dir() -> Path:
     """``$GEAR_ENV_CACHE_DIR``, or ``~/.cache/gear_env``."""
     env = os.environ.get("GEAR_ENV_CACHE_DIR")
@@ -305,11 +311,17 @@ def chaotic_windows(
         whole grid is periodic.
 
     Raises:
-        ValueError: For an invalid argument.
+        DivergenceError: If a grid point's run blows up (nothing is cached then).
+        ValueError: For an invalid argument, or a variance above `MAX_WINDOW_VARIANCE`.
     """
     params = _params(params)
     grid = _grid(omega_min, omega_max, step)
     variance = v.nonnegative("variance", variance)
+    if variance > MAX_WINDOW_VARIANCE:
+        raise ValueError(
+            f"`variance` must be at most {MAX_WINDOW_VARIANCE:g} (a standard deviation above the "
+            f"swept ω range; the paper's largest is 0.0522), got {variance!r}."
+        )
     steps_per_period = v.integer_at_least(
         "steps_per_period", steps_per_period, dyn.MIN_STEPS_PER_PERIOD
     )
@@ -328,7 +340,10 @@ def chaotic_windows(
     )
     flags = np.array([r.regime != "periodic" for r in res])
     value = _intervals(grid, flags)
-    _store(key, value, {"inputs": inputs, "params": repr(params)})
+    if value:
+        # Never cache an empty result: it is also what a broken run looks like, and a
+        # cached one would be served for good. (A failed sweep raises before this.)
+        _store(key, value, {"inputs": inputs, "params": repr(params)})
     return value
 
 

@@ -98,6 +98,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
     w_bif = np.linspace(0.46, 1.6, s.n_bif)
     det = bif.bifurcation(base, w_bif, transient=s.bif_transient, n_points=s.bif_points,
                           direction="both")
+    diverged = {"deterministic": det.n_diverged}
     figs["bif_det"] = plotting.bifurcation_figure(
         det, out / "bifurcation_deterministic.png",
         title="Deterministic bifurcation diagram (μ = 0.01), up (blue) and down (red) sweeps").name
@@ -134,6 +135,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
     for var in PAPER_VARIANCES:
         res = bif.bifurcation(base, w_noise, variance=var, transient=s.bif_transient,
                               n_points=s.bif_points, direction="both")
+        diverged[f"variance {var:g}"] = res.n_diverged
         noisy[var] = plotting.bifurcation_figure(
             res, out / f"bifurcation_variance_{var:g}.png",
             title=f"Stochastic bifurcation diagram, Δω ~ N(0, {var:g}), seed 0").name
@@ -153,6 +155,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
         p = base.replace(mu=mu)
         res = bif.bifurcation(p, w_bif, transient=s.bif_transient, n_points=s.bif_points,
                               direction="both")
+        diverged[f"μ = {mu:g}"] = res.n_diverged
         b_name = plotting.bifurcation_figure(
             res, out / f"bifurcation_mu_{mu:g}.png",
             title=f"Deterministic bifurcation diagram, μ = {mu:g}").name
@@ -212,6 +215,13 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
 
     text = _report(s, quick, elapsed, figs, named, noisy, fric, mu_diff, onsets, stats,
                    variances, hyst, seed_onsets)
+    n_div = sum(diverged.values())
+    text += (
+        "\n## Divergence check\n\n"
+        + ("Every run stayed finite with |x| ≤ 1e3.\n" if n_div == 0 else
+           f"{n_div} bifurcation values diverged (NaN, left out of the figures): "
+           + ", ".join(f"{k}: {n}" for k, n in diverged.items() if n) + ".\n")
+    )
     path = out / "REPORT.md"
     path.write_text(text)
     return path

@@ -91,6 +91,7 @@ def time_series(
         A :class:`TimeSeries`.
 
     Raises:
+        DivergenceError: If the run blows up (non-finite or |x| > 1e3), with its period.
         ValueError: For an invalid argument.
     """
     params = _params(params)
@@ -105,12 +106,21 @@ def time_series(
     x = x0
     if transient:
         x = dyn.period_map(x0, om[:transient], params=params, steps_per_period=steps, record=1)[-1]
+        v.check_run(x[None, :], x0=x0, omegas=om[:transient], params=params,
+                    steps_per_period=steps, omega=omega)
     tau, states = dyn.time_history(x, om[transient : transient + n_periods], params=params,
                                    steps_per_period=steps)
+    if np.any(v.bad_rows(states)):
+        # The dense history holds every step: name the period of the first bad one.
+        row = int(np.flatnonzero(v.bad_rows(states))[0])
+        raise v.divergence_error(transient + (row - 1) // steps + 1, omega, steps, states[row])
     pts_dense = states[steps::steps]
     rest = om[transient + n_periods :]
     if rest.shape[0]:
         more = dyn.period_map(states[-1], rest, params=params, steps_per_period=steps)
+        if np.any(v.bad_rows(more)):
+            k = int(np.flatnonzero(v.bad_rows(more))[0])
+            raise v.divergence_error(transient + n_periods + k + 1, omega, steps, more[k])
         points = np.concatenate([pts_dense, more])
     else:
         points = pts_dense
