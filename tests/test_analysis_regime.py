@@ -36,14 +36,27 @@ def test_regime_regressions(omega, regime, period):
 
 
 def test_classifier_agrees_with_exponent_sign_on_sweep():
+    """Per class, not on average: 6 of 115 points are chaotic, so "never chaotic" would
+    score 0.948 overall. Measured (2026-12-14) against the long exponent λ_long:
+    chaotic 6/6 found (λ_long 0.00016..0.022, 0.64 and 1.19..1.23); periodic 103, all
+    with λ_long < 0; quasi-periodic 6 (1.27, 1.28, 1.51..1.55), λ_long in (−2e-4, 0).
+    """
     # Independent exponent: longer run, other d0 and renormalisation interval.
     res = reg.classify_sweep(omegas=GRID)
     lam_long, _ = lyapunov_sweep(omegas=GRID, transient=2000, n_periods=4000, d0=1e-9,
                                  renorm_every=2)
-    agree = np.array([(r.regime == "chaotic") == (lam > 0.0) for r, lam in zip(res, lam_long, strict=True)])
-    assert agree.mean() >= 0.95, GRID[~agree]
+    said = np.array([r.regime for r in res])
+    chaotic_truth = lam_long > 0.0
+    # Every chaotic point is found ...
+    assert np.all(said[chaotic_truth] == "chaotic"), GRID[chaotic_truth & (said != "chaotic")]
+    # ... and nothing with λ_long <= 0 is called chaotic.
+    assert not np.any(said[~chaotic_truth] == "chaotic"), GRID[~chaotic_truth & (said == "chaotic")]
+    assert chaotic_truth.sum() >= 5  # the sweep does contain chaos (measured: 6)
+    # Periodic points decay; quasi-periodic ones have λ_long ≈ 0 (|λ| below the tolerance).
+    assert np.all(lam_long[said == "periodic"] < 0.0)
+    assert np.all(np.abs(lam_long[said == "quasi-periodic"]) < reg.DEFAULT_LYAPUNOV_TOL)
     # Both criteria are used: the sweep contains each regime.
-    assert {r.regime for r in res} == {"periodic", "quasi-periodic", "chaotic"}
+    assert set(said) == {"periodic", "quasi-periodic", "chaotic"}
 
 
 def test_classify_equals_sweep_and_json_shape():
