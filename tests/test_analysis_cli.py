@@ -80,12 +80,30 @@ def test_help(cmd):
 
 
 def test_reproduce_quick(tmp_path):
-    from gear_env.analysis.reproduce import reproduce
+    """The report's numbers equal an independent run of the public analysis API."""
+    import re
+
+    from gear_env.analysis import regime as reg
+    from gear_env.analysis.reproduce import PAPER_OMEGAS, QUICK, reproduce
+    from gear_env.params import ModelParams
 
     path = reproduce(tmp_path, progress=False, quick=True)
     text = path.read_text()
-    for needle in ("1.069", "0.000522", "Lyapunov", "dispersion", "## 6. Chaos onset"):
-        assert needle in text
+    # Section 2: one row per paper ω with this model's regime, period and λ.
+    rows = re.findall(r"^\| ([0-9.]+) \| [^|]+ \| (\S+) \| (\S+) \| ([+-][0-9.]+) \|", text, re.M)
+    assert [float(w) for w, *_ in rows] == [w for w, _ in PAPER_OMEGAS]
+    for w, regime, period, lam in rows:
+        r = reg.classify(ModelParams(), float(w), transient=QUICK.transient, n_periods=QUICK.n_periods)
+        assert regime == r.regime and period == (str(r.period) if r.period else "—"), w
+        assert float(lam) == pytest.approx(r.lyapunov, abs=5e-5)  # printed to 4 decimals
+    # Section 1: the deterministic regime counts of the grid sweep.
+    m = re.search(r"Regimes on the grid \((\d+) points\): (\d+) periodic, (\d+) quasi-periodic, "
+                  r"(\d+) chaotic", text)
+    sweep = reg.classify_sweep(ModelParams(), reg._grid(0.46, 1.6, QUICK.step),
+                               transient=QUICK.transient, n_periods=QUICK.n_periods)
+    counts = [sum(r.regime == k for r in sweep) for k in ("periodic", "quasi-periodic", "chaotic")]
+    assert [int(g) for g in m.groups()] == [len(sweep), *counts]
+    assert "Every run stayed finite with |x| ≤ 1e3." in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert len(pngs) == 18
     for name in pngs:

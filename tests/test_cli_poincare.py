@@ -39,8 +39,17 @@ def test_poincare_table(capsys):
         == 0
     )
     lines = capsys.readouterr().out.splitlines()
-    assert lines[1].split()[0] == "period" and len(lines) == 5
-    assert lines[2].split()[0] == "3"
+    assert lines[1].split() == ["period", *(f"x{i}" for i in range(1, 15))]
+    assert [int(line.split()[0]) for line in lines[2:]] == [3, 4, 5]
+    # The values: the same noise (seed 0) and map, computed here through the API.
+    from gear_env.noise import mesh_frequencies
+
+    om = mesh_frequencies(1.2, 0.00522, 5, np.random.default_rng(0))
+    want = dyn.period_map(np.zeros(14), om, steps_per_period=32)[-3:]
+    got = np.array([[float(x) for x in line.split()[1:]] for line in lines[2:]])
+    assert np.allclose(got, want, rtol=5e-6, atol=1e-12)  # printed with 6 significant digits
+    assert not np.allclose(got, dyn.period_map(np.zeros(14), np.full(5, 1.2), steps_per_period=32)[-3:],
+                           rtol=5e-6)  # the noise was applied
 
 
 def test_bad_input_exit_code_2_one_line():
