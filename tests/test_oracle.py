@@ -13,11 +13,15 @@ The kernel's RHS is compared at the same (λ, Λ, κ, cos) values to 1e-12 relat
 the sum of the magnitudes of each equation's terms (floating-point reordering is the
 only allowed difference). The quadrature is a midpoint rule in y with `N_QUAD` nodes
 per contact line; its integrand has jumps where a line enters or leaves the zone of
-action or crosses the pitch line, so its error is O(1/N_QUAD) ≈ 1e-5 of the face width;
-it is compared with the kernel's tables at `QUAD_TOL`.
+action or crosses the pitch line, so its error is O(1/N_QUAD) ≈ 1e-5 of the face width
+(measured against the kernel's tables at 65 phases: λ 8.9e-6, Λ 6.8e-6, κ 6.0e-6; the
+mean of L 2.8e-7 relative); it is compared with the kernel's tables at `QUAD_TOL`.
 
-Mutations checked by hand (flip one sign in dynamics.py, run this file, revert): see
-the issue-14 report; every one made `test_kernel_rhs_matches_oracle` fail.
+Mutations checked by hand (flip one sign in dynamics.py, run this file, revert), each
+caught by `test_kernel_rhs_matches_oracle` and by the continuous-phase test: −μλM_1 and
++μλM_4 (also the pitch-line sign test), −μΛM_7, each backlash branch x − b, x + b and 0
+(also the backlash-edge spot values), and the TE forcing +f_at Ω² cos (also the θ = 0, π
+spot values).
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from gear_env import dynamics as dyn
 from gear_env.params import GearGeometry, ModelParams
 
 N_QUAD = 100_000  # midpoint nodes per contact line across the face width
-QUAD_TOL = 2e-4  # stated accuracy of the quadrature for λ, Λ, κ (absolute)
+QUAD_TOL = 5e-5  # stated accuracy of the quadrature for λ, Λ, κ (absolute); measured ≤ 9e-6
 RTOL = 1e-12
 
 
@@ -266,7 +270,7 @@ def test_quadrature_matches_kernel_tables(geometry):
 
 def test_mean_contact_length_by_quadrature(geometry):
     # κ's normaliser: the phase-average of L, by quadrature, vs B ε_α.
-    assert oracle_mean_length(geometry) == pytest.approx(geometry.width * geometry.eps_alpha, rel=2e-4)
+    assert oracle_mean_length(geometry) == pytest.approx(geometry.width * geometry.eps_alpha, rel=1e-5)
 
 
 def test_continuous_rhs_matches_oracle_with_quadrature(geometry):
