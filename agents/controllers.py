@@ -18,11 +18,15 @@ name                      what it does
 ``max-damping``           the largest added mesh damping the env allows
 ``delayed-feedback``      Pyragas control on the Poincaré samples,
                           u = K (x13[k−p] − x13[k])
+``ogy``                   model-based OGY: small kicks that put the full 14-state on the
+                          stable manifold of an unstable periodic orbit when it comes
+                          near (``gear_env.analysis.upo``); needs the env's state
 ========================  ==============================================================
 
 The controllers read only the observation (and, through the optional ``on_reset(info)``
 hook that ``agents.evaluate`` calls, the reset ``info``), decoding it with
-:class:`EnvInfo`, which takes the observation layout from the env itself.
+:class:`EnvInfo`, which takes the observation layout from the env itself. The exception
+is ``ogy``: model-based like ``static-detuning``, it also reads the env's full 14-state.
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ CONTROLLER_NAMES = (
     "static-detuning",
     "max-damping",
     "delayed-feedback",
+    "ogy",
 )
 
 
@@ -514,6 +519,261 @@ class DelayedFeedback(Controller):
         return {"name": self.name, "gain": self.gain, "delay": self.delay}
 
 
+# ---------------------------------------------------------------- OGY
+
+
+# Process-wide cache of OGY designs, keyed by everything the design depends on.
+_OGY_CACHE: dict[tuple, OGYDesign] = {}
+
+#: Periods tried for the orbit, lowest first (issue 9: period 1 if usable, else lowest p).
+OGY_PERIODS = (1, 2, 3, 4, 5, 6, 7, 8)
+#: Default neighbourhood radius ‖x − x*_i‖ (Euclidean over the 14 states, half-backlash
+#: units) inside which OGY acts. At ω0 = 1.2 the uncontrolled attractor comes within
+#: 0.0037 of the period-4 orbit and is within 0.025 of it 10 % of the time
+#: (N = 128, 6000 periods, measured with ``gear_env.analysis.upo``); linear
+#: prediction of the next point is accurate there.
+OGY_RADIUS = 0.05
+#: An orbit is usable when the uncontrolled trajectory is inside the neighbourhood with a
+#: kick inside the action band at least this often (else capture would take longer
+#: than an episode: 1 % of steps is ~2.6 chances per 256-step episode).
+OGY_MIN_REACH = 0.01
+
+
+def clear_ogy_cache() -> None:
+    """Forget every cached OGY design."""
+    _OGY_CACHE.clear()
+
+
+@dataclasses.dataclass(frozen=True)
+class OGYDesign:
+    """An unstable periodic orbit and the OGY gains along it.
+
+    Attributes:
+        orbit: The ``gear_env.analysis.upo.PeriodicOrbit`` (of the env's map, N steps).
+        kind: "frequency" (the parameter is the detuning action) or "damping".
+        gains: (p, 14) K_i; at phase i the kick is a = K_i · (x − x*_i).
+        b_action: (p, 14) ∂F/∂a at x*_i (∂F/∂Ω · ω0 max_detuning, or ∂F/∂Δξ max_damping/2).
+        reach: Fraction of an uncontrolled trajectory (variance 0) where the controller
+            would act (inside ``radius`` and the kick inside the band).
+        rejected: ((p, min |kick| needed, reach), ...) lower-period orbits found but not
+            used because the chaotic motion never brings a kick inside the band often
+            enough.
+        radius: The neighbourhood radius.
+    """
+
+    orbit: Any
+    kind: str
+    gains: np.ndarray
+    b_action: np.ndarray
+    reach: float
+    rejected: tuple
+    radius: float
+
+    def kick(self, x: np.ndarray) -> tuple[int, float, float]:
+        """``(phase i, distance ‖x − x*_i‖, kick K_i·(x − x*_i))`` at the nearest orbit point."""
+        d = x[None, :] - self.orbit.points
+        dist = np.linalg.norm(d, axis=1)
+        i = int(np.argmin(dist))
+        return i, float(dist[i]), float(self.gains[i] @ d[i])
+
+
+def _ogy_gains(orbit, b_action: np.ndarray) -> np.ndarray:
+    """Per-phase OGY gains K_i (least squares on the unstable left subspace).
+
+    At phase i the next point is, to first order, x*_{i+1} + A_i δx + b_i δa. The
+    stable manifold of the orbit at phase j is {δ : U_j δ = 0}, with U_j a real basis
+    (rows) of the left unstable subspace of the monodromy M_j = A_{j−1} ⋯ A_j (around
+    the orbit from phase j). The kick minimises ‖U_{i+1}(A_i δx + b_i δa)‖, i.e.
+
+        δa = K_i δx,    K_i = −(U_{i+1} b_i)ᵀ U_{i+1} A_i / ‖U_{i+1} b_i‖².
+
+    With one unstable multiplier λu, left eigenvector f_u and p = 1 this is the classic
+    OGY law δa = −λu (f_u·δx) / (f_u·b) = λu/(λu − 1) (f_u·δx) / (f_u·w) with
+    w = ∂x*/∂a = (I − A)⁻¹ b, and the next point lands exactly on the stable manifold.
+    """
+    p, ns = orbit.period, orbit.points.shape[1]
+    gains = np.zeros((p, ns))
+    for i in range(p):
+        j = (i + 1) % p
+        mono = np.eye(ns)
+        for step in range(p):
+            mono = orbit.jacobians[(j + step) % p] @ mono
+        w, vecs = np.linalg.eig(mono.T)  # columns: left eigenvectors of M_j
+        rows = []
+        for k in np.flatnonzero(np.abs(w) > 1.0):
+            if abs(w[k].imag) > 0.0 and w[k].imag < 0.0:
+                continue  # the conjugate's real and imaginary parts span the pair
+            rows.append(vecs[:, k].real)
+            if abs(w[k].imag) > 0.0:
+                rows.append(vecs[:, k].imag)
+        if not rows:
+            continue  # a stable orbit needs no kick
+        u = np.array(rows)
+        ub = u @ b_action[i]
+        gains[i] = -(ub @ (u @ orbit.jacobians[i])) / float(ub @ ub)
+    return gains
+
+
+def ogy_design(
+    info: EnvInfo,
+    omega0: float,
+    *,
+    periods=OGY_PERIODS,
+    radius: float = OGY_RADIUS,
+    min_reach: float = OGY_MIN_REACH,
+    n_points: int = 2000,
+) -> OGYDesign:
+    """The OGY design at ``omega0``: the lowest-period usable unstable orbit and its gains.
+
+    ``ogy_design(info, ω0; periods=1..8, radius=0.05, min_reach=0.01, n_points=2000)
+    -> OGYDesign``
+
+    For each p in ``periods``, lowest first, ``gear_env.analysis.upo.
+    search_periodic_orbit`` looks for an unstable period-p orbit of the env's map
+    (its ``steps_per_period``, no noise, at Ω = ω0 for control "frequency"/"both",
+    Δξ = 0) near the trajectory after the env's warm-up. The orbit is used if the
+    uncontrolled trajectory (``n_points`` periods) is inside ``radius`` of it with a kick
+    inside the band at least ``min_reach`` of the time; otherwise the next p is tried.
+    Cached per (model, ω0, band, steps, radius) for the process.
+
+    Raises:
+        ValueError: If no usable orbit is found.
+    """
+    from gear_env import dynamics as dyn
+    from gear_env.analysis import upo
+
+    omega0 = v.positive("omega0", omega0)
+    radius = v.positive("radius", radius)
+    min_reach = v.in_range("min_reach", min_reach, 0.0, 1.0)
+    kind = "frequency" if info.freq_index is not None else "damping"
+    periods = tuple(periods)
+    key = (kind, info.params, round(omega0, 6), info.max_detuning, info.max_damping,
+           info.steps_per_period, info.warmup_periods, periods, radius, min_reach, n_points)
+    if key in _OGY_CACHE:
+        return _OGY_CACHE[key]
+    n = info.steps_per_period
+    traj = dyn.period_map(np.zeros(dyn.N_STATE), np.full(info.warmup_periods + n_points, omega0),
+                          params=info.params, steps_per_period=n, record=n_points)
+    rejected = []
+    for p in periods:
+        try:
+            orbit = upo.search_periodic_orbit(
+                omega0, periods=(p,), params=info.params, steps_per_period=n,
+                transient=info.warmup_periods, n_points=n_points)
+        except ValueError:
+            continue
+        if kind == "frequency":
+            b = np.asarray(orbit.d_omega) * omega0 * info.max_detuning  # ∂Ω/∂a = ω0 max_det
+        else:
+            b = np.asarray(orbit.d_delta_xi) * 0.5 * info.max_damping  # ∂Δξ/∂a = max/2
+        design = OGYDesign(orbit=orbit, kind=kind, gains=_ogy_gains(orbit, b), b_action=b,
+                           reach=0.0, rejected=tuple(rejected), radius=radius)
+        kicks = np.array([design.kick(x)[1:] for x in traj])
+        usable = (kicks[:, 0] <= radius) & (np.abs(kicks[:, 1]) <= 1.0)
+        reach = float(np.mean(usable))
+        if reach >= min_reach:
+            design = dataclasses.replace(design, reach=reach)
+            _OGY_CACHE[key] = design
+            return design
+        rejected.append((p, float(np.min(np.abs(kicks[:, 1]))), reach))
+    raise ValueError(
+        f"`omega0` must have a usable unstable periodic orbit for OGY, none of periods "
+        f"{periods} found at omega0={omega0:g} (rejected (p, min kick, reach): {rejected})."
+    )
+
+
+class OGY(Controller):
+    """Ott-Grebogi-Yorke control of an unstable periodic orbit (model-based, full state).
+
+    The design (:func:`ogy_design`) finds the lowest-period unstable orbit x*_0 ..
+    x*_{p−1} of the env's mesh-period map that the chaotic motion visits, with the
+    Jacobians A_i = ∂F/∂x and b_i = ∂F/∂a (a the action component) by finite
+    differences of the kernel's map. Timing: the observation after step k carries the
+    Poincaré point x_k, and the action chosen on it sets Ω (or Δξ) of the *next* mesh
+    period, so x_{k+1} = F(x_k; a_k) exactly as linearised (``periods_per_step`` must be
+    1). At every step, with i the orbit point nearest to the state x and δx = x − x*_i:
+
+    - if ‖δx‖ ≤ ``radius`` and |K_i δx| ≤ 1, the action is a = K_i δx (see
+      ``_ogy_gains``: the smallest kick that puts the next point on the orbit's stable
+      manifold; the classic OGY formula for one unstable multiplier);
+    - otherwise no control (a = 0; Δξ = 0): OGY waits for the ergodic motion to come
+      near the orbit.
+
+    For control "damping" the damper can only add damping, so only kicks with Δξ ≥ 0
+    are applied (a one-sided OGY); for "both" the frequency channel is used.
+
+    **Privileged input.** OGY reads the full 14-state each step, not the observation:
+    ``state_fn()`` if given, else ``env.unwrapped.state`` (a copy of the kernel state
+    after the last period). This is model-based, like ``static-detuning``; ω0 is
+    decoded from the observation.
+
+    Args:
+        info: The env.
+        env: The env whose state is read (single env, not a vector env).
+        state_fn: Alternative to ``env``: a callable returning the (14,) state.
+        radius: Neighbourhood radius (default ``OGY_RADIUS``).
+        periods: Periods tried for the orbit, lowest first.
+    """
+
+    name = "ogy"
+
+    def __init__(self, info: EnvInfo, *, env=None, state_fn=None, radius: float = OGY_RADIUS,
+                 periods=OGY_PERIODS):
+        super().__init__(info)
+        if state_fn is None:
+            if env is None:
+                raise ValueError("`env` must be given for agent 'ogy': it reads the env's "
+                                 "14-state each step, got None.")
+            u = env.unwrapped
+
+            def state_fn():
+                return u.state
+
+        if info.periods_per_step != 1:
+            raise ValueError(f"`periods_per_step` must be 1 for agent 'ogy' (one kick per mesh "
+                             f"period), got {info.periods_per_step}.")
+        self.state_fn = state_fn
+        self.radius = v.positive("radius", radius)
+        self.periods = tuple(v.integer_at_least("periods", p, 1) for p in periods)
+        self.active = False  # whether the last action was a kick
+        self.active_steps = 0
+        self.steps = 0
+
+    def design(self, omega0: float) -> OGYDesign:
+        """``ogy_design`` at ``omega0`` rounded to 1e-6 (cached)."""
+        return ogy_design(self.info, round(float(omega0), 6), periods=self.periods,
+                          radius=self.radius)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new evaluation: zero the activity counters."""
+        self.active = False
+        self.active_steps = 0
+        self.steps = 0
+
+    def _act(self, obs):
+        if obs.shape[0] != 1:
+            raise ValueError(f"`observation` must be one env's for agent 'ogy' (it reads one "
+                             f"env's state), got a batch of {obs.shape[0]}.")
+        d = self.design(self.info.omega0_of(obs)[0])
+        x = np.asarray(self.state_fn(), dtype=np.float64)
+        a = self.info.neutral_action().astype(np.float64)
+        _, dist, kick = d.kick(x)
+        self.active = bool(np.isfinite(kick) and dist <= self.radius and abs(kick) <= 1.0)
+        if self.active and d.kind == "frequency":
+            a[self.info.freq_index] = kick
+        elif self.active:
+            # a − (−1) = kick: Δξ = max (a + 1)/2 rises by max·kick/2 ≥ 0 only.
+            self.active = kick > 0.0
+            a[self.info.damp_index] = -1.0 + kick if self.active else -1.0
+        self.steps += 1
+        self.active_steps += int(self.active)
+        return a[None, :]
+
+    def describe(self):
+        """Settings for the results page."""
+        return {"name": self.name, "radius": self.radius, "periods": list(self.periods)}
+
+
 def make_controller(name: str, info: EnvInfo, **options) -> Controller:
     """Build a classical controller by its CLI name.
 
@@ -534,5 +794,6 @@ def make_controller(name: str, info: EnvInfo, **options) -> Controller:
         "static-detuning": StaticDetuning,
         "max-damping": MaxDamping,
         "delayed-feedback": DelayedFeedback,
+        "ogy": OGY,
     }[name]
     return cls(info, **options)

@@ -1,7 +1,7 @@
 """One evaluation protocol for trained models and classical controllers alike.
 
     python -m agents.evaluate --agent {no-control,random,static-detuning,max-damping,
-        delayed-feedback,constant:A,sb3:DIR} --env gear_env/HelicalGear-v0
+        delayed-feedback,ogy,constant:A,sb3:DIR} --env gear_env/HelicalGear-v0
         [--env-kwargs omega0=1.2 variance=0.00522 ...] --episodes N --seed S [--json]
         [--plot out.png]
 
@@ -145,6 +145,8 @@ def parse_agent(spec: str, env, **options):
     if spec not in CONTROLLER_NAMES or spec == "constant":
         names = ", ".join(n for n in CONTROLLER_NAMES if n != "constant")
         raise ValueError(f"`--agent` must be one of {names}, constant:A or sb3:DIR, got {spec!r}.")
+    if spec == "ogy":  # model-based: reads the env's 14-state (agents.controllers.OGY)
+        return make_controller("ogy", info, env=env)
     allowed = {"random": ("seed",), "delayed-feedback": ("gain", "delay")}.get(spec, ())
     return make_controller(spec, info, **{k: x for k, x in options.items() if k in allowed})
 
