@@ -718,7 +718,7 @@ class OGY(Controller):
     name = "ogy"
 
     def __init__(self, info: EnvInfo, *, env=None, state_fn=None, radius: float = OGY_RADIUS,
-                 periods=OGY_PERIODS):
+                 periods=OGY_PERIODS, saturate: bool = False):
         super().__init__(info)
         if state_fn is None:
             if env is None:
@@ -734,6 +734,7 @@ class OGY(Controller):
                              f"period), got {info.periods_per_step}.")
         self.state_fn = state_fn
         self.radius = v.positive("radius", radius)
+        self.saturate = bool(saturate)
         self.periods = tuple(v.integer_at_least("periods", p, 1) for p in periods)
         self.active = False  # whether the last action was a kick
         self.active_steps = 0
@@ -758,7 +759,9 @@ class OGY(Controller):
         x = np.asarray(self.state_fn(), dtype=np.float64)
         a = self.info.neutral_action().astype(np.float64)
         _, dist, kick = d.kick(x)
-        self.active = bool(np.isfinite(kick) and dist <= self.radius and abs(kick) <= 1.0)
+        self.active = bool(np.isfinite(kick) and dist <= self.radius
+                           and (self.saturate or abs(kick) <= 1.0))
+        kick = min(max(kick, -1.0), 1.0)
         if self.active and d.kind == "frequency":
             a[self.info.freq_index] = kick
         elif self.active:

@@ -36,6 +36,7 @@ def test_every_controller_runs_through_sb3_evaluate_policy(control):
                 make_controller(name, info)
             continue
         opts = {"action": info.neutral_action()} if name == "constant" else {}
+        opts = {"env": env} if name == "ogy" else opts  # OGY reads the env's state
         ctl = make_controller(name, info, **opts)
         rewards, lengths = evaluate_policy(ctl, env, n_eval_episodes=2,
                                            return_episode_rewards=True)
