@@ -67,12 +67,13 @@ def test_finite_difference_jacobian_converges_and_predicts_the_map(orbit4):
     f0, a1, b1, c1 = upo.map_jacobian(x, OMEGA, steps_per_period=N, h=1e-6)
     _, a2, b2, c2 = upo.map_jacobian(x, OMEGA, steps_per_period=N, h=2e-6)
     _, a3, b3, _ = upo.map_jacobian(x, OMEGA, steps_per_period=N, h=1e-5)
-    # Halving the step changes the Jacobian far less than its size (O(h²) + rounding).
+    # Changing the step by 2x and 10x moves the Jacobian by ~1e-10 of its size
+    # (measured: 6e-11 .. 2e-10 for h = 1e-5 .. 5e-7): converged, O(h²) + rounding.
     scale = np.max(np.abs(a1))
-    assert np.max(np.abs(a1 - a2)) < 1e-6 * scale
-    assert np.max(np.abs(a1 - a3)) < 1e-5 * scale
-    assert np.max(np.abs(b1 - b2)) < 1e-6 * np.max(np.abs(b1))
-    assert np.max(np.abs(b1 - b3)) < 1e-5 * np.max(np.abs(b1))
+    assert np.max(np.abs(a1 - a2)) < 1e-8 * scale
+    assert np.max(np.abs(a1 - a3)) < 1e-8 * scale
+    assert np.max(np.abs(b1 - b2)) < 1e-8 * np.max(np.abs(b1))
+    assert np.max(np.abs(b1 - b3)) < 1e-8 * np.max(np.abs(b1))
     np.testing.assert_allclose(f0, orbit4.points[1], atol=1e-8)
     # First-order prediction of a real perturbed step: error O(|δ|²), not O(|δ|).
     rng = np.random.default_rng(0)

@@ -1,0 +1,156 @@
+"""OGY control (agents.controllers.OGY): the law, the design, the closed loop, the CLI."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import gear_env  # noqa: F401  (registers the env)
+from agents.controllers import (
+    OGY,
+    EnvInfo,
+    _ogy_gains,
+    make_controller,
+    ogy_design,
+    static_design,
+)
+from gear_env.analysis import upo
+
+ENV_ID = "gear_env/HelicalGear-v0"
+OMEGA = 1.2
+
+
+def _env(variance=0.0, **kw):
+    return gym.make(ENV_ID, omega0=OMEGA, variance=variance, **kw)
+
+
+@pytest.fixture(scope="module")
+def design():
+    return ogy_design(EnvInfo.from_env(_env()), OMEGA)
+
+
+def test_gain_is_the_classic_ogy_formula_for_a_period_one_saddle():
+    from tests.test_upo import SEED_P1
+
+    o = upo.find_periodic_orbit(SEED_P1, OMEGA, 1)
+    b = np.asarray(o.d_omega[0]) * OMEGA * 0.05  # ∂F/∂a: Ω = ω0 (1 + 0.05 a)
+    k = _ogy_gains(o, b[None, :])[0]
+    a = o.jacobians[0]
+    w, vecs = np.linalg.eig(a.T)
+    i = int(np.argmax(np.abs(w)))
+    lam, fu = w[i].real, vecs[:, i].real
+    wvec = np.linalg.solve(np.eye(14) - a, b)  # ∂x*/∂a
+    dx = 1e-3 * np.random.default_rng(1).standard_normal(14)
+    classic = lam / (lam - 1.0) * (fu @ dx) / (fu @ wvec)
+    assert k @ dx == pytest.approx(classic, rel=1e-9)
+    # ... and the linearised next point lies on the stable manifold (fu · δx' = 0).
+    assert abs(fu @ (a @ dx + b * (k @ dx))) < 1e-12 * np.linalg.norm(dx)
+
+
+def test_design_picks_the_lowest_period_the_attractor_visits(design):
+    o = design.orbit
+    # Period 1 and 2 saddles exist but lie between the attractor's bands: rejected,
+    # with the smallest kick they would need (in units of the whole band) above 1.
+    assert [r[0] for r in design.rejected] == [1, 2]
+    assert all(r[1] > 1.0 and r[2] == 0.0 for r in design.rejected)
+    assert o.period == 4 and o.residual < 1e-8 and o.n_unstable == 1
+    assert design.reach >= 0.01
+    # Every phase's kick puts the linearised next point on the stable manifold.
+    for i in range(4):
+        j = (i + 1) % 4
+        m = np.eye(14)
+        for s in range(4):
+            m = o.jacobians[(j + s) % 4] @ m
+        w, vecs = np.linalg.eig(m.T)
+        fu = vecs[:, int(np.argmax(np.abs(w)))].real
+        dx = 1e-3 * np.random.default_rng(i).standard_normal(14)
+        nxt = o.jacobians[i] @ dx + design.b_action[i] * (design.gains[i] @ dx)
+        assert abs(fu @ nxt) < 1e-10 * np.linalg.norm(dx)
+
+
+def test_ogy_captures_the_orbit_with_a_negative_closed_loop_exponent(design):
+    env = _env()
+    u = env.unwrapped
+    info = EnvInfo.from_env(env)
+    obs, _ = env.reset(seed=3)
+    twin = copy.deepcopy(u)  # same noise stream; OGY on the twin acts on the twin's state
+    d0 = 1e-8
+    twin._x[:] = u._x + d0 / math.sqrt(14)
+    ctl, ctl_t = OGY(info, env=env), OGY(info, state_fn=lambda: twin.state)
+    obs_t = obs.copy()
+    x_free = u.state
+    sum_log, tau, effort, active, dists = 0.0, 0.0, [], [], []
+    for _ in range(128):
+        a, _ = ctl.predict(obs)
+        a_t, _ = ctl_t.predict(obs_t)
+        obs, _, _, _, inf = env.step(a)
+        obs_t, *_ = twin.step(a_t)
+        d = twin._x - u._x
+        sum_log += math.log(np.linalg.norm(d) / d0)
+        twin._x[:] = u._x + d * (d0 / np.linalg.norm(d))
+        tau += 2 * math.pi / float(inf["mesh_frequencies"][0])
+        effort.append(inf["effort"])
+        active.append(ctl.active)
+        dists.append(design.kick(u.state)[1])
+    assert sum_log / tau < 0.0  # the closed loop is contracting
+    # Held on the period-4 orbit: D is 0.1 - 0.3 for the chaos; the residual decays with
+    # the slowest stable multiplier 0.943 per 4 periods.
+    assert all(active[-64:]) and inf["dispersion"] < 1e-4
+    # ... and converging to it: 64 periods at 0.943 per 4 periods shrink by 0.39.
+    assert dists[-1] < 0.5 * dists[63] < 0.01
+    # The same start without control stays chaotic (the exponent is positive).
+    from gear_env.analysis.lyapunov import finite_time_lyapunov
+
+    assert finite_time_lyapunov(x_free, np.full(128, OMEGA), steps_per_period=128) > 0.0
+    # OGY's effort is a small fraction of the static detuning's (variance 0: one seed is
+    # the whole distribution).
+    kind, value, _ = static_design(info, OMEGA, 0.0, n_seeds=1)
+    assert kind == "frequency" and value != 0.0
+    assert np.mean(effort) < 0.2 * value**2
+
+
+def test_agent_ogy_through_agents_evaluate_cli(capsys):
+    from agents.evaluate import main
+
+    code = main(["--agent", "ogy", "--env-kwargs", "variance=0", "--episodes", "1",
+                 "--json", "--no-progress"])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["agent"]["name"] == "ogy"
+    assert 0.0 < out["mean_effort"] < 0.01
+    assert out["mean_dispersion"] < 0.1
+
+
+def test_ogy_refuses_what_it_cannot_do():
+    env = _env()
+    info = EnvInfo.from_env(env)
+    with pytest.raises(ValueError, match="`env` must be given"):
+        make_controller("ogy", info)
+    with pytest.raises(ValueError, match="`periods_per_step` must be 1"):
+        OGY(EnvInfo.from_env(_env(periods_per_step=2)), env=env)
+    ctl = OGY(info, env=env)
+    obs, _ = env.reset(seed=0)
+    with pytest.raises(ValueError, match="batch of 2"):
+        ctl.predict(np.stack([obs, obs]))
+
+
+def test_damping_ogy_only_adds_damping():
+    env = _env(control="damping")
+    info = EnvInfo.from_env(env)
+    ctl = OGY(info, env=env)
+    obs, _ = env.reset(seed=0)
+    kicks = 0
+    for _ in range(64):
+        a, _ = ctl.predict(obs)
+        assert a[0] >= -1.0
+        kicks += ctl.active
+        if not ctl.active:
+            assert a[0] == -1.0  # no kick: no added damping
+        obs, _, _, _, inf = env.step(a)
+        assert inf["delta_xi"] >= 0.0
+    assert kicks > 0
