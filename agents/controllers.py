@@ -699,6 +699,11 @@ class OGY(Controller):
     - otherwise no control (a = 0; Δξ = 0): OGY waits for the ergodic motion to come
       near the orbit.
 
+    Where :func:`ogy_design` finds no usable orbit (e.g. ω0 in a periodic window) OGY
+    applies no control and records why in ``no_orbit``. A design costs ~1 - 3 s per new
+    ω0 (cached per ω0 to 1e-6), so the "run-up" scenario, whose ω0 changes every step,
+    is impractical for OGY.
+
     For control "damping" the damper can only add damping, so only kicks with Δξ ≥ 0
     are applied (a one-sided OGY); for "both" the frequency channel is used.
 
@@ -737,13 +742,20 @@ class OGY(Controller):
         self.saturate = bool(saturate)
         self.periods = tuple(v.integer_at_least("periods", p, 1) for p in periods)
         self.active = False  # whether the last action was a kick
+        self.no_orbit: dict[float, str] = {}  # ω0 without a usable orbit: why
         self.active_steps = 0
         self.steps = 0
 
-    def design(self, omega0: float) -> OGYDesign:
-        """``ogy_design`` at ``omega0`` rounded to 1e-6 (cached)."""
-        return ogy_design(self.info, round(float(omega0), 6), periods=self.periods,
-                          radius=self.radius)
+    def design(self, omega0: float) -> OGYDesign | None:
+        """``ogy_design`` at ``omega0`` rounded to 1e-6 (cached); None where there is none."""
+        w = round(float(omega0), 6)
+        if w in self.no_orbit:
+            return None
+        try:
+            return ogy_design(self.info, w, periods=self.periods, radius=self.radius)
+        except ValueError as exc:
+            self.no_orbit[w] = str(exc)
+            return None
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new evaluation: zero the activity counters."""
@@ -756,8 +768,12 @@ class OGY(Controller):
             raise ValueError(f"`observation` must be one env's for agent 'ogy' (it reads one "
                              f"env's state), got a batch of {obs.shape[0]}.")
         d = self.design(self.info.omega0_of(obs)[0])
-        x = np.asarray(self.state_fn(), dtype=np.float64)
         a = self.info.neutral_action().astype(np.float64)
+        self.steps += 1
+        if d is None:  # no usable orbit at this ω0 (e.g. a periodic ω0): no control
+            self.active = False
+            return a[None, :]
+        x = np.asarray(self.state_fn(), dtype=np.float64)
         _, dist, kick = d.kick(x)
         self.active = bool(np.isfinite(kick) and dist <= self.radius
                            and (self.saturate or abs(kick) <= 1.0))
@@ -768,7 +784,6 @@ class OGY(Controller):
             # a − (−1) = kick: Δξ = max (a + 1)/2 rises by max·kick/2 ≥ 0 only.
             self.active = kick > 0.0
             a[self.info.damp_index] = -1.0 + kick if self.active else -1.0
-        self.steps += 1
         self.active_steps += int(self.active)
         return a[None, :]
 
