@@ -742,6 +742,7 @@ class OGY(Controller):
         self.saturate = bool(saturate)
         self.periods = tuple(v.integer_at_least("periods", p, 1) for p in periods)
         self.active = False  # whether the last action was a kick
+        self.distance = math.inf  # ‖x − x*_i‖ to the nearest orbit point at the last step
         self.no_orbit: dict[float, str] = {}  # ω0 without a usable orbit: why
         self.active_steps = 0
         self.steps = 0
@@ -775,6 +776,7 @@ class OGY(Controller):
             return a[None, :]
         x = np.asarray(self.state_fn(), dtype=np.float64)
         _, dist, kick = d.kick(x)
+        self.distance = dist
         self.active = bool(np.isfinite(kick) and dist <= self.radius
                            and (self.saturate or abs(kick) <= 1.0))
         kick = min(max(kick, -1.0), 1.0)

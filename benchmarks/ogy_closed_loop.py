@@ -1,11 +1,12 @@
 """OGY in the closed loop: capture, closed-loop Lyapunov exponent and effort (issue 9).
 
     python benchmarks/ogy_closed_loop.py [--episodes 10] [--seed S] [--variances 0 ...]
-        [--starts 40] [--out results.json]
+        [--control frequency] [--max-detuning 0.05] [--starts 40] [--out results.json]
 
 For each variance, ``--episodes`` held-out episodes (``env.reset(seed=S + i)``, S =
 ``agents._common.HELD_OUT_SEED``) of ``gear_env/HelicalGear-v0`` at ω0 = 1.2, control
-"frequency", are run under :class:`agents.controllers.OGY`. Alongside each, a twin env
+"frequency" (``--control``, ``--max-detuning`` change the env), are run under
+:class:`agents.controllers.OGY`. Alongside each, a twin env
 (``copy.deepcopy(env.unwrapped)`` at the episode start, so the same Δω stream) starts
 ``d0 = 1e-8`` away along (1, .., 1)/√14 and is stepped by its own OGY acting on its own
 state. After every mesh period the separation d is measured over the 14 states,
@@ -15,8 +16,9 @@ whole episode (capture included). This is a minimal stand-in for the official
 closed-loop judge; it reads ``env.unwrapped._x`` to renormalise the twin.
 
 Also reported per variance: capture rate and times (capture: the first step from which
-the controller acts 32 steps in a row, the env's dispersion window), the fraction of
-steps with a kick, ``mean_effort`` (mean of ``info["effort"]``, as ``agents.evaluate``)
+the state stays within OGY's radius of the orbit 32 steps in a row, the env's
+dispersion window; "held@end": so in the last 32 steps), the fraction of steps with a
+kick, ``mean_effort`` (mean of ``info["effort"]``, as ``agents.evaluate``)
 and, from ``agents.evaluate.evaluate``, static-detuning's mean_effort and the ratio.
 
 At variance 0 the env is deterministic (the seed only drives the noise), so all
@@ -41,9 +43,9 @@ D0 = 1e-8
 CAPTURE_RUN = 32  # the env's dispersion window
 
 
-def _capture_step(active: np.ndarray) -> int | None:
+def _capture_step(inside: np.ndarray) -> int | None:
     run = 0
-    for k, on in enumerate(active):
+    for k, on in enumerate(inside):
         run = run + 1 if on else 0
         if run == CAPTURE_RUN:
             return k - CAPTURE_RUN + 1
@@ -66,7 +68,7 @@ def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0) -> dict:
     obs_t = obs.copy()
     steps = info.episode_steps - pre_steps
     sum_log, tau = 0.0, 0.0
-    active, efforts, disps = [], [], []
+    active, inside, efforts, disps = [], [], [], []
     for _ in range(steps):
         a, _ = ctrl.predict(obs)
         a_t, _ = ctrl_t.predict(obs_t)
@@ -80,16 +82,17 @@ def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0) -> dict:
         tau += float(np.sum(2.0 * math.pi / np.asarray(inf["mesh_frequencies"])))
         twin._x[:] = u._x + d * (D0 / dist)
         active.append(ctrl.active)
+        inside.append(ctrl.distance <= ctrl.radius)
         efforts.append(float(inf["effort"]))
         disps.append(float(inf["dispersion"]))
-    active = np.array(active)
+    active, inside = np.array(active), np.array(inside)
     return {
         "diverged": False,
         "lyapunov": sum_log / tau,
-        "capture": _capture_step(active),
+        "capture": _capture_step(inside),
         "active_fraction": float(active.mean()),
         "effort": float(np.mean(efforts)),
-        "held_at_end": bool(active[-CAPTURE_RUN:].all()),
+        "held_at_end": bool(inside[-CAPTURE_RUN:].all()),
         "dispersion_end": disps[-1],
     }
 
@@ -114,6 +117,8 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=HELD_OUT_SEED)
     p.add_argument("--variances", type=float, nargs="+", default=[0.0, 0.000522, 0.00522])
     p.add_argument("--omega0", type=float, default=1.2)
+    p.add_argument("--control", default="frequency", choices=["frequency", "damping"])
+    p.add_argument("--max-detuning", type=float, default=0.05, help="the env's band (0.05)")
     p.add_argument("--starts", type=int, default=40,
                    help="extra variance-0 runs from other points of the attractor")
     p.add_argument("--no-static", action="store_true", help="skip static-detuning")
@@ -126,9 +131,11 @@ def main(argv=None) -> int:
     from agents.controllers import EnvInfo, ogy_design
     from agents.evaluate import evaluate
 
-    results = {"omega0": args.omega0, "seed": args.seed, "episodes": args.episodes, "rows": []}
+    results = {"omega0": args.omega0, "seed": args.seed, "episodes": args.episodes,
+               "control": args.control, "max_detuning": args.max_detuning, "rows": []}
     t0 = time.perf_counter()
-    env0 = gym.make("gear_env/HelicalGear-v0", omega0=args.omega0, variance=0.0)
+    kw = {"omega0": args.omega0, "control": args.control, "max_detuning": args.max_detuning}
+    env0 = gym.make("gear_env/HelicalGear-v0", variance=0.0, **kw)
     design = ogy_design(EnvInfo.from_env(env0), args.omega0)
     o = design.orbit
     t_design = time.perf_counter() - t0
@@ -148,7 +155,7 @@ def main(argv=None) -> int:
           f"{'λ<0':>5} | {'closed-loop λ':>16} | {'active':>6} | {'effort':>9} | "
           f"{'static eff.':>11} | {'ratio':>7} | {'evaluate λ<0':>12}")
     for var in args.variances:
-        env = gym.make("gear_env/HelicalGear-v0", omega0=args.omega0, variance=var)
+        env = gym.make("gear_env/HelicalGear-v0", variance=var, **kw)
         info = EnvInfo.from_env(env)
         eps = [run_closed_loop(env, info, args.seed + i) for i in range(args.episodes)]
         ok = [e for e in eps if not e["diverged"]]
