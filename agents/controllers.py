@@ -614,6 +614,48 @@ def _ogy_gains(orbit, b_action: np.ndarray) -> np.ndarray:
     return gains
 
 
+def _lqr_gains(orbit, b_action: np.ndarray, weight: float, *, sweeps: int = 5000) -> np.ndarray:
+    """Periodic LQR gains K_i (a = K_i δx) for the linearised orbit: all 14 directions.
+
+    Minimises Σ_k ‖δx_k‖² + ``weight`` a_k² for δx_{k+1} = A_i δx_k + b_i a_k (i = k mod
+    p) by the periodic discrete Riccati recursion, swept backwards around the orbit until
+    the gains stop changing (rtol 1e-12):
+
+        S = weight + b_iᵀ P_{i+1} b_i,   K_i = −b_iᵀ P_{i+1} A_i / S,
+        P_i = I + weight K_iᵀ K_i + (A_i + b_i K_i)ᵀ P_{i+1} (A_i + b_i K_i).
+
+    Unlike the OGY kick, which only cancels the unstable component, this feedback acts
+    on every direction in proportion to its cost; at ω0 = 1.2 it stabilises the
+    unstable multiplier and leaves the weakly stable ones (|μ| = 0.943 per 4 periods)
+    nearly where they are (measured: 0.943 closed-loop, weight 1 and 0.1).
+
+    Raises:
+        ValueError: If the recursion does not converge (non-stabilisable orbit).
+    """
+    p, ns = orbit.period, orbit.points.shape[1]
+    eye = np.eye(ns)
+    pm = [eye.copy() for _ in range(p)]
+    gains = np.zeros((p, ns))
+    for _ in range(sweeps):
+        old = gains.copy()
+        for i in reversed(range(p)):
+            a, b, pn = orbit.jacobians[i], b_action[i], pm[(i + 1) % p]
+            pb = pn @ b
+            s = weight + float(b @ pb)
+            gains[i] = -(pb @ a) / s
+            # Joseph form, symmetrised: the textbook P = I + AᵀPA − ... loses symmetry
+            # and diverged after ~400 sweeps here (measured); this form converges in ~220.
+            c = a + np.outer(b, gains[i])
+            q = eye + weight * np.outer(gains[i], gains[i]) + c.T @ pn @ c
+            pm[i] = 0.5 * (q + q.T)
+        if not np.all(np.isfinite(gains)):
+            break
+        if np.allclose(gains, old, rtol=1e-12, atol=0.0):
+            return gains
+    raise ValueError(f"`weight` {weight!r} gives no converged periodic LQR for the period-{p} "
+                     f"orbit at omega={orbit.omega:g} within {sweeps} sweeps.")
+
+
 def ogy_design(
     info: EnvInfo,
     omega0: float,
@@ -699,6 +741,12 @@ class OGY(Controller):
     - otherwise no control (a = 0; Δξ = 0): OGY waits for the ergodic motion to come
       near the orbit.
 
+    ``law="lqr"`` replaces the kick by the periodic-LQR feedback a = clip(K_i δx) on
+    all 14 directions (``_lqr_gains``, action weight ``weight``), applied whenever
+    ‖δx‖ ≤ ``radius``, saturated at the band: a pole-placement generalisation of OGY
+    that also damps the weakly stable modes, where the noise accumulates. It costs more
+    effort; it is what holds the orbit under the paper's lower noise level.
+
     Where :func:`ogy_design` finds no usable orbit (e.g. ω0 in a periodic window) OGY
     applies no control and records why in ``no_orbit``. A design costs ~1 - 3 s per new
     ω0 (cached per ω0 to 1e-6), so the "run-up" scenario, whose ω0 changes every step,
@@ -718,12 +766,17 @@ class OGY(Controller):
         state_fn: Alternative to ``env``: a callable returning the (14,) state.
         radius: Neighbourhood radius (default ``OGY_RADIUS``).
         periods: Periods tried for the orbit, lowest first.
+        saturate: Law "ogy": inside the radius, also apply kicks larger than the band,
+            clipped to it (default False: classic OGY, no kick).
+        law: "ogy" (default, the classic kick) or "lqr" (periodic LQR on all 14 states).
+        weight: Law "lqr": the action weight R against ‖δx‖² (states O(1)).
     """
 
     name = "ogy"
 
     def __init__(self, info: EnvInfo, *, env=None, state_fn=None, radius: float = OGY_RADIUS,
-                 periods=OGY_PERIODS, saturate: bool = False):
+                 periods=OGY_PERIODS, saturate: bool = False, law: str = "ogy",
+                 weight: float = 1.0):
         super().__init__(info)
         if state_fn is None:
             if env is None:
@@ -740,6 +793,9 @@ class OGY(Controller):
         self.state_fn = state_fn
         self.radius = v.positive("radius", radius)
         self.saturate = bool(saturate)
+        self.law = v.choice("law", law, ("ogy", "lqr"))
+        self.weight = v.positive("weight", weight)
+        self._lqr: dict[tuple, np.ndarray] = {}  # (Ω, p, kind) of the design → gains
         self.periods = tuple(v.integer_at_least("periods", p, 1) for p in periods)
         self.active = False  # whether the last action was a kick
         self.distance = math.inf  # ‖x − x*_i‖ to the nearest orbit point at the last step
@@ -775,10 +831,15 @@ class OGY(Controller):
             self.active = False
             return a[None, :]
         x = np.asarray(self.state_fn(), dtype=np.float64)
-        _, dist, kick = d.kick(x)
+        i, dist, kick = d.kick(x)
         self.distance = dist
+        if self.law == "lqr":
+            key = (d.orbit.omega, d.orbit.period, d.kind)
+            if key not in self._lqr:
+                self._lqr[key] = _lqr_gains(d.orbit, d.b_action, self.weight)
+            kick = float(self._lqr[key][i] @ (x - d.orbit.points[i]))
         self.active = bool(np.isfinite(kick) and dist <= self.radius
-                           and (self.saturate or abs(kick) <= 1.0))
+                           and (self.saturate or self.law == "lqr" or abs(kick) <= 1.0))
         kick = min(max(kick, -1.0), 1.0)
         if self.active and d.kind == "frequency":
             a[self.info.freq_index] = kick
@@ -791,7 +852,11 @@ class OGY(Controller):
 
     def describe(self):
         """Settings for the results page."""
-        return {"name": self.name, "radius": self.radius, "periods": list(self.periods)}
+        out = {"name": self.name, "law": self.law, "radius": self.radius,
+               "periods": list(self.periods), "saturate": self.saturate}
+        if self.law == "lqr":
+            out["weight"] = self.weight
+        return out
 
 
 def make_controller(name: str, info: EnvInfo, **options) -> Controller:

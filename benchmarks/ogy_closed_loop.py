@@ -52,7 +52,7 @@ def _capture_step(inside: np.ndarray) -> int | None:
     return None
 
 
-def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0) -> dict:
+def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0, **ogy) -> dict:
     """One OGY episode with its twin; returns the episode's figures."""
     from agents.controllers import OGY
 
@@ -63,8 +63,8 @@ def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0) -> dict:
     twin = copy.deepcopy(u)
     e = np.full(14, D0 / math.sqrt(14))
     twin._x[:] = u._x + e
-    ctrl = OGY(info, env=env)
-    ctrl_t = OGY(info, state_fn=lambda: twin.state)
+    ctrl = OGY(info, env=env, **ogy)
+    ctrl_t = OGY(info, state_fn=lambda: twin.state, **ogy)
     obs_t = obs.copy()
     steps = info.episode_steps - pre_steps
     sum_log, tau = 0.0, 0.0
@@ -119,6 +119,9 @@ def main(argv=None) -> int:
     p.add_argument("--omega0", type=float, default=1.2)
     p.add_argument("--control", default="frequency", choices=["frequency", "damping"])
     p.add_argument("--max-detuning", type=float, default=0.05, help="the env's band (0.05)")
+    p.add_argument("--law", default="ogy", choices=["ogy", "lqr"], help="OGY's law")
+    p.add_argument("--radius", type=float, default=None, help="OGY's radius (its default)")
+    p.add_argument("--weight", type=float, default=1.0, help="action weight of law lqr")
     p.add_argument("--starts", type=int, default=40,
                    help="extra variance-0 runs from other points of the attractor")
     p.add_argument("--no-static", action="store_true", help="skip static-detuning")
@@ -128,7 +131,7 @@ def main(argv=None) -> int:
     import gymnasium as gym
 
     import gear_env  # noqa: F401  (registers the env)
-    from agents.controllers import EnvInfo, ogy_design
+    from agents.controllers import OGY, OGY_RADIUS, EnvInfo, ogy_design
     from agents.evaluate import evaluate
 
     results = {"omega0": args.omega0, "seed": args.seed, "episodes": args.episodes,
@@ -136,7 +139,9 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     kw = {"omega0": args.omega0, "control": args.control, "max_detuning": args.max_detuning}
     env0 = gym.make("gear_env/HelicalGear-v0", variance=0.0, **kw)
-    design = ogy_design(EnvInfo.from_env(env0), args.omega0)
+    ogy = {"law": args.law, "radius": args.radius or OGY_RADIUS, "weight": args.weight}
+    results["ogy"] = ogy
+    design = ogy_design(EnvInfo.from_env(env0), args.omega0, radius=ogy["radius"])
     o = design.orbit
     t_design = time.perf_counter() - t0
     results["orbit"] = {
@@ -157,7 +162,7 @@ def main(argv=None) -> int:
     for var in args.variances:
         env = gym.make("gear_env/HelicalGear-v0", variance=var, **kw)
         info = EnvInfo.from_env(env)
-        eps = [run_closed_loop(env, info, args.seed + i) for i in range(args.episodes)]
+        eps = [run_closed_loop(env, info, args.seed + i, **ogy) for i in range(args.episodes)]
         ok = [e for e in eps if not e["diverged"]]
         lams = [e["lyapunov"] for e in ok]
         caps = [e["capture"] for e in ok if e["capture"] is not None]
@@ -165,7 +170,8 @@ def main(argv=None) -> int:
         static = None
         if not args.no_static:
             static = evaluate("static-detuning", env=env, episodes=args.episodes, seed=args.seed)
-        ogy_eval = evaluate("ogy", env=env, episodes=args.episodes, seed=args.seed)
+        ogy_eval = evaluate(OGY(info, env=env, **ogy), env=env, episodes=args.episodes,
+                            seed=args.seed)
         s_eff = static.mean_effort if static is not None else math.nan
         row = {
             "variance": var,
@@ -195,7 +201,7 @@ def main(argv=None) -> int:
         rng = np.random.default_rng(2026)
         info = EnvInfo.from_env(env0)
         pre = rng.integers(0, 200, size=args.starts)
-        runs = [run_closed_loop(env0, info, args.seed, pre_steps=int(k)) for k in pre]
+        runs = [run_closed_loop(env0, info, args.seed, pre_steps=int(k), **ogy) for k in pre]
         caps = np.array([r["capture"] if r["capture"] is not None else -1 for r in runs])
         got = caps[caps >= 0]
         neg = np.mean([r["lyapunov"] < 0 for r in runs if not r["diverged"]])
