@@ -154,3 +154,48 @@ def test_damping_ogy_only_adds_damping():
         obs, _, _, _, inf = env.step(a)
         assert inf["delta_xi"] >= 0.0
     assert kicks > 0
+
+
+def _closed_loop_exponent(env, steps, seed, **ogy):
+    """Benettin exponent of the closed loop: a twin env with its own OGY, same noise."""
+    u = env.unwrapped
+    info = EnvInfo.from_env(env)
+    obs, _ = env.reset(seed=seed)
+    twin = copy.deepcopy(u)
+    d0 = 1e-8
+    twin._x[:] = u._x + d0 / math.sqrt(14)
+    ctl = OGY(info, env=env, **ogy)
+    ctl_t = OGY(info, state_fn=lambda: twin.state, **ogy)
+    obs_t = obs.copy()
+    sum_log, tau, effort = 0.0, 0.0, []
+    for _ in range(steps):
+        a, _ = ctl.predict(obs)
+        a_t, _ = ctl_t.predict(obs_t)
+        obs, _, _, _, inf = env.step(a)
+        obs_t, *_ = twin.step(a_t)
+        d = twin._x - u._x
+        sum_log += math.log(np.linalg.norm(d) / d0)
+        twin._x[:] = u._x + d * (d0 / np.linalg.norm(d))
+        tau += 2 * math.pi / float(inf["mesh_frequencies"][0])
+        effort.append(inf["effort"])
+    return sum_log / tau, float(np.mean(effort))
+
+
+def test_lqr_gains_stabilise_the_linearised_orbit(design):
+    from agents.controllers import _lqr_gains
+
+    o = design.orbit
+    k = _lqr_gains(o, design.b_action, 1.0)
+    m = np.eye(14)
+    for i in range(o.period):
+        m = (o.jacobians[i] + np.outer(design.b_action[i], k[i])) @ m
+    assert np.max(np.abs(np.linalg.eigvals(m))) < 1.0 < np.max(np.abs(o.multipliers))
+
+
+def test_lqr_law_keeps_the_closed_loop_contracting_under_the_low_noise():
+    # The paper's lower level: classic OGY loses the orbit (benchmarks/ogy_closed_loop.py:
+    # λ < 0 in 1/10), the LQR law on all 14 states keeps λ < 0 (10/10 there).
+    env = _env(variance=0.000522)
+    lam_lqr, _ = _closed_loop_exponent(env, 128, 7, law="lqr", radius=0.1)
+    lam_ogy, _ = _closed_loop_exponent(env, 128, 7)
+    assert lam_lqr < 0.0 < lam_ogy
