@@ -199,3 +199,19 @@ def test_lqr_law_keeps_the_closed_loop_contracting_under_the_low_noise():
     lam_lqr, _ = _closed_loop_exponent(env, 128, 7, law="lqr", radius=0.1)
     lam_ogy, _ = _closed_loop_exponent(env, 128, 7)
     assert lam_lqr < 0.0 < lam_ogy
+
+
+def test_kicks_outside_the_band_are_skipped_or_clipped(design):
+    # A state on the orbit moved along the phase-0 gain direction until the kick is 3
+    # bands: classic OGY does nothing, saturate=True applies the clipped kick.
+    env = _env()
+    info = EnvInfo.from_env(env)
+    k = design.gains[0]
+    x = design.orbit.points[0] + 3.0 * k / float(k @ k)
+    assert np.linalg.norm(x - design.orbit.points[0]) < design.radius
+    assert design.kick(x)[2] == pytest.approx(3.0)
+    obs, _ = env.reset(seed=0)
+    classic = OGY(info, state_fn=lambda: x)
+    assert classic.predict(obs)[0][0] == 0.0 and not classic.active
+    sat = OGY(info, state_fn=lambda: x, saturate=True)
+    assert sat.predict(obs)[0][0] == 1.0 and sat.active
