@@ -58,80 +58,122 @@ MIN_STEPS_PER_PERIOD = 8  # issue 2: fewer steps per period is refused
 # ----------------------------------------------------------------------------------
 # The right-hand side (the only copy of the physics)
 # ----------------------------------------------------------------------------------
+#
+# `_rhs_s` takes the state as a 14-tuple of scalars and the coefficients as a 2-D array
+# ``c[k, l]`` read at column ``l`` (an (NC, 1) view for one trajectory, an (NC, W)
+# structure-of-arrays block for W lanes), and returns the 14 derivatives as a tuple.
+# Both loops below (the scalar `_rk4_steps` and the lane loop of `_block_steps`) call
+# the same `_rk4_step_s`, which calls `_rhs_s` four times, so the scalar and the SIMD
+# forms compile to the same IEEE operations in the same order (fastmath off: no fma
+# contraction, no reassociation) and every lane is bit-identical to the scalar run.
+# A per-lane "reading" flag of issue 13 is one more ``c[cb + (C_FLAG) * cs]`` select here.
 
 
 @njit(cache=True, inline="always")
-def _rhs(x, c, lam, big_lam, kappa, cos_te, omega2, out):
-    x13 = x[12]
-    x14 = x[13]
-    b = c[C_B]
-    if x13 > b:
-        fb = x13 - b
-    elif x13 < -b:
-        fb = x13 + b
-    else:
-        fb = 0.0
+def _backlash(x, b):
+    # x − clamp(x, −b, b): branch-free (two selects, vectorisable) and, for finite and
+    # infinite x, bit-identical to the three-branch form x − b / 0 / x + b (x − x is +0).
+    lo = -b
+    y = x if x > lo else lo
+    y = y if y < b else b
+    return x - y
+
+
+@njit(cache=True, inline="always")
+def _rhs_s(s, c, cb, cs, lam, big_lam, kappa, cos_te, omega2):
+    x14 = s[13]
+    fb = _backlash(s[12], c[cb + (C_B) * cs])
     kf = kappa * fb
-    mu = c[C_MU]
-    m1 = 2.0 * c[C_XI2 + 0] * x14 + c[C_K2 + 0] * kf
-    m2 = 2.0 * c[C_XI2 + 1] * x14 + c[C_K2 + 1] * kf
-    m3 = 2.0 * c[C_XI2 + 2] * x14 + c[C_K2 + 2] * kf
-    m4 = 2.0 * c[C_XI2 + 3] * x14 + c[C_K2 + 3] * kf
-    m5 = 2.0 * c[C_XI2 + 4] * x14 + c[C_K2 + 4] * kf
-    m6 = 2.0 * c[C_XI2 + 5] * x14 + c[C_K2 + 5] * kf
-    m7 = 2.0 * c[C_XI2 + 6] * x14 + c[C_K2 + 6] * kf
-    a2 = -2.0 * c[C_XI1 + 0] * x[1] - c[C_K1 + 0] * x[0] - mu * lam * m1
-    a4 = -2.0 * c[C_XI1 + 1] * x[3] - c[C_K1 + 1] * x[2] - m2
-    a6 = -2.0 * c[C_XI1 + 2] * x[5] - c[C_K1 + 2] * x[4] + m3
-    a8 = -2.0 * c[C_XI1 + 3] * x[7] - c[C_K1 + 3] * x[6] + mu * lam * m4
-    a10 = -2.0 * c[C_XI1 + 4] * x[9] - c[C_K1 + 4] * x[8] + m5
-    a12 = -2.0 * c[C_XI1 + 5] * x[11] - c[C_K1 + 5] * x[10] - m6
+    mu = c[cb + (C_MU) * cs]
+    m1 = 2.0 * c[cb + (C_XI2 + 0) * cs] * x14 + c[cb + (C_K2 + 0) * cs] * kf
+    m2 = 2.0 * c[cb + (C_XI2 + 1) * cs] * x14 + c[cb + (C_K2 + 1) * cs] * kf
+    m3 = 2.0 * c[cb + (C_XI2 + 2) * cs] * x14 + c[cb + (C_K2 + 2) * cs] * kf
+    m4 = 2.0 * c[cb + (C_XI2 + 3) * cs] * x14 + c[cb + (C_K2 + 3) * cs] * kf
+    m5 = 2.0 * c[cb + (C_XI2 + 4) * cs] * x14 + c[cb + (C_K2 + 4) * cs] * kf
+    m6 = 2.0 * c[cb + (C_XI2 + 5) * cs] * x14 + c[cb + (C_K2 + 5) * cs] * kf
+    m7 = 2.0 * c[cb + (C_XI2 + 6) * cs] * x14 + c[cb + (C_K2 + 6) * cs] * kf
+    a2 = -2.0 * c[cb + (C_XI1 + 0) * cs] * s[1] - c[cb + (C_K1 + 0) * cs] * s[0] - mu * lam * m1
+    a4 = -2.0 * c[cb + (C_XI1 + 1) * cs] * s[3] - c[cb + (C_K1 + 1) * cs] * s[2] - m2
+    a6 = -2.0 * c[cb + (C_XI1 + 2) * cs] * s[5] - c[cb + (C_K1 + 2) * cs] * s[4] + m3
+    a8 = -2.0 * c[cb + (C_XI1 + 3) * cs] * s[7] - c[cb + (C_K1 + 3) * cs] * s[6] + mu * lam * m4
+    a10 = -2.0 * c[cb + (C_XI1 + 4) * cs] * s[9] - c[cb + (C_K1 + 4) * cs] * s[8] + m5
+    a12 = -2.0 * c[cb + (C_XI1 + 5) * cs] * s[11] - c[cb + (C_K1 + 5) * cs] * s[10] - m6
     a14 = (
         a4
         - a10
-        - 2.0 * (c[C_XI1 + 6] + c[C_DXI]) * x14
-        - c[C_K1 + 6] * kf
-        + c[C_FAT] * omega2 * cos_te
-        + c[C_FM]
+        - 2.0 * (c[cb + (C_XI1 + 6) * cs] + c[cb + (C_DXI) * cs]) * x14
+        - c[cb + (C_K1 + 6) * cs] * kf
+        + c[cb + (C_FAT) * cs] * omega2 * cos_te
+        + c[cb + (C_FM) * cs]
         - mu * big_lam * m7
     )
-    out[0] = x[1]
-    out[1] = a2
-    out[2] = x[3]
-    out[3] = a4
-    out[4] = x[5]
-    out[5] = a6
-    out[6] = x[7]
-    out[7] = a8
-    out[8] = x[9]
-    out[9] = a10
-    out[10] = x[11]
-    out[11] = a12
-    out[12] = x14
-    out[13] = a14
+    return (s[1], a2, s[3], a4, s[5], a6, s[7], a8, s[9], a10, s[11], a12, x14, a14)
 
 
 @njit(cache=True, inline="always")
-def _rk4_steps(x, c, tab, omega, n_steps, first, last, k1, k2, k3, k4, tmp):
-    # Steps first..last-1 of the period's N steps; stage phases come from the tables.
+def _axpy(s, a, k):
+    # s + a k, componentwise over the 14-tuples (the RK4 stage states).
+    return (
+        s[0] + a * k[0], s[1] + a * k[1], s[2] + a * k[2], s[3] + a * k[3],
+        s[4] + a * k[4], s[5] + a * k[5], s[6] + a * k[6], s[7] + a * k[7],
+        s[8] + a * k[8], s[9] + a * k[9], s[10] + a * k[10], s[11] + a * k[11],
+        s[12] + a * k[12], s[13] + a * k[13],
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _rk4_step_s(s, c, cb, cs, t0, t1, t2, h, hh, h6, om2):
+    """One classical RK4 step from stage phase θ_m = π m / N (m even); returns the state."""
+    k1 = _rhs_s(s, c, cb, cs, t0[0], t0[1], t0[2], t0[3], om2)
+    k2 = _rhs_s(_axpy(s, hh, k1), c, cb, cs, t1[0], t1[1], t1[2], t1[3], om2)
+    k3 = _rhs_s(_axpy(s, hh, k2), c, cb, cs, t1[0], t1[1], t1[2], t1[3], om2)
+    k4 = _rhs_s(_axpy(s, h, k3), c, cb, cs, t2[0], t2[1], t2[2], t2[3], om2)
+    return (
+        s[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+        s[1] + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+        s[2] + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+        s[3] + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+        s[4] + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
+        s[5] + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
+        s[6] + h6 * (k1[6] + 2.0 * (k2[6] + k3[6]) + k4[6]),
+        s[7] + h6 * (k1[7] + 2.0 * (k2[7] + k3[7]) + k4[7]),
+        s[8] + h6 * (k1[8] + 2.0 * (k2[8] + k3[8]) + k4[8]),
+        s[9] + h6 * (k1[9] + 2.0 * (k2[9] + k3[9]) + k4[9]),
+        s[10] + h6 * (k1[10] + 2.0 * (k2[10] + k3[10]) + k4[10]),
+        s[11] + h6 * (k1[11] + 2.0 * (k2[11] + k3[11]) + k4[11]),
+        s[12] + h6 * (k1[12] + 2.0 * (k2[12] + k3[12]) + k4[12]),
+        s[13] + h6 * (k1[13] + 2.0 * (k2[13] + k3[13]) + k4[13]),
+    )
+
+
+@njit(cache=True, inline="always")
+def _rk4_steps(x, c, tab, omega, n_steps, first, last):
+    # Steps first..last-1 of the period's N steps on one trajectory (c: (NC,) row).
     h = TWO_PI / (omega * n_steps)
     hh = 0.5 * h
     h6 = h / 6.0
     om2 = omega * omega
     for s in range(first, last):
         m = 2 * s
-        _rhs(x, c, tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3], om2, k1)
-        for i in range(N_STATE):
-            tmp[i] = x[i] + hh * k1[i]
-        _rhs(tmp, c, tab[m + 1, 0], tab[m + 1, 1], tab[m + 1, 2], tab[m + 1, 3], om2, k2)
-        for i in range(N_STATE):
-            tmp[i] = x[i] + hh * k2[i]
-        _rhs(tmp, c, tab[m + 1, 0], tab[m + 1, 1], tab[m + 1, 2], tab[m + 1, 3], om2, k3)
-        for i in range(N_STATE):
-            tmp[i] = x[i] + h * k3[i]
-        _rhs(tmp, c, tab[m + 2, 0], tab[m + 2, 1], tab[m + 2, 2], tab[m + 2, 3], om2, k4)
-        for i in range(N_STATE):
-            x[i] += h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+        t0 = (tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3])
+        t1 = (tab[m + 1, 0], tab[m + 1, 1], tab[m + 1, 2], tab[m + 1, 3])
+        t2 = (tab[m + 2, 0], tab[m + 2, 1], tab[m + 2, 2], tab[m + 2, 3])
+        st = (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13])
+        r = _rk4_step_s(st, c, 0, 1, t0, t1, t2, h, hh, h6, om2)
+        x[0] = r[0]
+        x[1] = r[1]
+        x[2] = r[2]
+        x[3] = r[3]
+        x[4] = r[4]
+        x[5] = r[5]
+        x[6] = r[6]
+        x[7] = r[7]
+        x[8] = r[8]
+        x[9] = r[9]
+        x[10] = r[10]
+        x[11] = r[11]
+        x[12] = r[12]
+        x[13] = r[13]
 
 
 @njit(cache=True)
@@ -153,7 +195,7 @@ def rk4_period(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
     Returns:
         The nondimensional duration of the period, 2π / Ω_k.
     """
-    _rk4_steps(x, c, tab, omega, n_steps, 0, n_steps, k1, k2, k3, k4, tmp)
+    _rk4_steps(x, c, tab, omega, n_steps, 0, n_steps)
     return TWO_PI / omega
 
 
@@ -180,10 +222,175 @@ def _advance(x, omegas, c, tab, n_steps, out, skip):
 advance_nb = _advance
 
 
+# ----------------------------------------------------------------------------------
+# The SIMD block: LANES trajectories in lockstep (issue 12)
+# ----------------------------------------------------------------------------------
+#
+# A block is one flat float64 work vector ``w`` of W_SIZE = (14 + NC + 4) · LANES
+# entries, structure of arrays with the lane innermost:
+#
+#     w[i · LANES + q]              state x_i of lane q               (i < 14)
+#     w[(W_C + k) · LANES + q]      packed coefficient k of lane q    (k < NC)
+#     w[(W_H + j) · LANES + q]      h, h/2, h/6, Ω² of lane q's period (j < 4)
+#
+# One base pointer and compile-time offsets let LLVM prove that the lane loop's loads
+# and stores never overlap, so it packs the LANES copies of `_rk4_step_s` into
+# <4 x double> (AVX2 ymm) operations; with separate arrays it would not vectorise.
+# All lanes read the same table row at the same stage (the stage phases πm/N do not
+# depend on Ω), so the block advances in lockstep. LANES = 4 is the fastest width
+# measured on AVX2/AVX-512 machines (8 and 16 spill registers; benchmarks/bench_kernel.py).
+
+LANES = 4
+W_C = N_STATE
+W_H = N_STATE + NC
+W_SIZE = (N_STATE + NC + 4) * LANES
+
+
+@njit(cache=True)
+def _block_steps(w, tab, n_steps):
+    # One mesh period (N RK4 steps) of the LANES lanes of the work vector w.
+    L = LANES
+    for s in range(n_steps):
+        m = 2 * s
+        t0 = (tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3])
+        t1 = (tab[m + 1, 0], tab[m + 1, 1], tab[m + 1, 2], tab[m + 1, 3])
+        t2 = (tab[m + 2, 0], tab[m + 2, 1], tab[m + 2, 2], tab[m + 2, 3])
+        for q in range(L):
+            st = (
+                w[0 * L + q], w[1 * L + q], w[2 * L + q], w[3 * L + q], w[4 * L + q],
+                w[5 * L + q], w[6 * L + q], w[7 * L + q], w[8 * L + q], w[9 * L + q],
+                w[10 * L + q], w[11 * L + q], w[12 * L + q], w[13 * L + q],
+            )  # fmt: skip
+            r = _rk4_step_s(
+                st, w, W_C * L + q, L, t0, t1, t2,
+                w[W_H * L + q], w[(W_H + 1) * L + q], w[(W_H + 2) * L + q], w[(W_H + 3) * L + q],
+            )  # fmt: skip
+            w[0 * L + q] = r[0]
+            w[1 * L + q] = r[1]
+            w[2 * L + q] = r[2]
+            w[3 * L + q] = r[3]
+            w[4 * L + q] = r[4]
+            w[5 * L + q] = r[5]
+            w[6 * L + q] = r[6]
+            w[7 * L + q] = r[7]
+            w[8 * L + q] = r[8]
+            w[9 * L + q] = r[9]
+            w[10 * L + q] = r[10]
+            w[11 * L + q] = r[11]
+            w[12 * L + q] = r[12]
+            w[13 * L + q] = r[13]
+
+
+@njit(cache=True, inline="always")
+def _set_period(w, q, omega, n_steps):
+    # Lane q's step constants for a period at Ω, computed exactly as in `_rk4_steps`.
+    h = TWO_PI / (omega * n_steps)
+    w[W_H * LANES + q] = h
+    w[(W_H + 1) * LANES + q] = 0.5 * h
+    w[(W_H + 2) * LANES + q] = h / 6.0
+    w[(W_H + 3) * LANES + q] = omega * omega
+
+
+@njit(cache=True)
+def block_period_nb(w, tab, n_steps):
+    """Advance the LANES lanes of the work vector ``w`` by one mesh period, in place.
+
+    The innermost njit building block: ``w`` (W_SIZE,) holds the lanes' states,
+    coefficients and step constants (layout above; `_set_period` fills the step
+    constants). Use `advance_rows_nb` / `advance_block_nb` unless you keep ``w``
+    across calls yourself.
+    """
+    _block_steps(w, tab, n_steps)
+
+
+@njit(cache=True)
+def advance_rows_nb(xs, omegas, cs, j0, j1, tab, n_steps, out, skip):
+    """Advance the rows j0..j1-1 of a (B, 14) batch in place, in SIMD blocks of LANES.
+
+    The njit entry point for code that holds trajectories as rows (the vector env: one
+    call per block inside its own ``prange``). Rows are bit-identical to `advance_nb`
+    on each row alone, for any per-row Ω_k, coefficients and state; a row that blows
+    up (inf/NaN) does not touch the other lanes.
+
+    Args:
+        xs: (B, 14) states; rows j0..j1-1 are overwritten with the last period's end.
+        omegas: (B, P) mesh frequency of each row in each period.
+        cs: (B, NC) packed coefficients per row.
+        j0: First row.
+        j1: One past the last row (any count; a last partial block is padded with a
+            copy of its first row, whose results are discarded).
+        tab: (2N+1, 4) ``mesh_tables``.
+        n_steps: N.
+        out: (B, P - skip, 14) receives the Poincaré points from period ``skip`` on.
+        skip: Periods not recorded.
+    """
+    L = LANES
+    w = np.empty(W_SIZE)
+    for g in range(j0, j1, L):
+        n_live = min(L, j1 - g)
+        for q in range(L):
+            j = g + q if q < n_live else g
+            for i in range(N_STATE):
+                w[i * L + q] = xs[j, i]
+            for k in range(NC):
+                w[(W_C + k) * L + q] = cs[j, k]
+        for k in range(omegas.shape[1]):
+            for q in range(L):
+                _set_period(w, q, omegas[g + q if q < n_live else g, k], n_steps)
+            _block_steps(w, tab, n_steps)
+            if k >= skip:
+                for q in range(n_live):
+                    for i in range(N_STATE):
+                        out[g + q, k - skip, i] = w[i * L + q]
+        for q in range(n_live):
+            for i in range(N_STATE):
+                xs[g + q, i] = w[i * L + q]
+
+
+@njit(cache=True)
+def advance_block_nb(X, omegas, C, tab, n_steps, out, skip):
+    """Structure-of-arrays form of `advance_rows_nb`: trajectories on the last axis.
+
+    Args:
+        X: (14, W) states, trajectory j in column j; overwritten in place.
+        omegas: (P, W) mesh frequencies.
+        C: (NC, W) packed coefficients.
+        tab: (2N+1, 4) ``mesh_tables``.
+        n_steps: N.
+        out: (P - skip, 14, W) Poincaré points from period ``skip`` on.
+        skip: Periods not recorded.
+    """
+    L = LANES
+    W = X.shape[1]
+    w = np.empty(W_SIZE)
+    for g in range(0, W, L):
+        n_live = min(L, W - g)
+        for q in range(L):
+            j = g + q if q < n_live else g
+            for i in range(N_STATE):
+                w[i * L + q] = X[i, j]
+            for k in range(NC):
+                w[(W_C + k) * L + q] = C[k, j]
+        for k in range(omegas.shape[0]):
+            for q in range(L):
+                _set_period(w, q, omegas[k, g + q if q < n_live else g], n_steps)
+            _block_steps(w, tab, n_steps)
+            if k >= skip:
+                for q in range(n_live):
+                    for i in range(N_STATE):
+                        out[k - skip, i, g + q] = w[i * L + q]
+        for q in range(n_live):
+            for i in range(N_STATE):
+                X[i, g + q] = w[i * L + q]
+
+
 @njit(cache=True, parallel=True)
 def _advance_batch(xs, omegas, cs, tab, n_steps, out, skip):
-    for j in prange(xs.shape[0]):
-        _advance(xs[j], omegas[j], cs[j], tab, n_steps, out[j], skip)
+    # SIMD blocks of LANES rows, the blocks in parallel.
+    n_blocks = (xs.shape[0] + LANES - 1) // LANES
+    for b in prange(n_blocks):
+        j0 = b * LANES
+        advance_rows_nb(xs, omegas, cs, j0, min(xs.shape[0], j0 + LANES), tab, n_steps, out, skip)
 
 
 @njit(cache=True)
@@ -201,7 +408,7 @@ def _time_history(x, omegas, c, tab, n_steps, tau_out, x_out):
     for k in range(omegas.shape[0]):
         h = TWO_PI / (omegas[k] * n_steps)
         for s in range(n_steps):
-            _rk4_steps(x, c, tab, omegas[k], n_steps, s, s + 1, k1, k2, k3, k4, tmp)
+            _rk4_steps(x, c, tab, omegas[k], n_steps, s, s + 1)
             row += 1
             tau_out[row] = tau + (s + 1) * h
             x_out[row, :] = x
@@ -214,7 +421,10 @@ def _rhs_continuous(t, y, c, g, kappa_mode, phi, omega, out):
     theta = omega * t
     length, lam, big_lam = contact_nb(theta / TWO_PI, g)
     kappa = length / g[G_LMEAN] if kappa_mode == 1 else 1.0
-    _rhs(y, c, lam, big_lam, kappa, math.cos(theta + phi), omega * omega, out)
+    s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11], y[12], y[13])
+    r = _rhs_s(s, c, 0, 1, lam, big_lam, kappa, math.cos(theta + phi), omega * omega)
+    for i in range(N_STATE):
+        out[i] = r[i]
 
 
 # ----------------------------------------------------------------------------------
