@@ -59,15 +59,15 @@ MIN_STEPS_PER_PERIOD = 8  # issue 2: fewer steps per period is refused
 # The right-hand side (the only copy of the physics)
 # ----------------------------------------------------------------------------------
 #
-# `_rhs_s` takes the state as a 14-tuple of scalars and the coefficients as a 2-D array
-# ``c[k, l]`` read at column ``l`` (an (NC, 1) view for one trajectory, an (NC, W)
-# structure-of-arrays block for W lanes), and returns the 14 derivatives as a tuple.
-# Both loops below (the scalar `_rk4_steps` and the lane loop of `_block_steps`) call
-# the same `_rk4_step_s`, which calls `_rhs_s` four times, so the scalar and the SIMD
-# forms compile to the same IEEE operations in the same order (fastmath off: no fma
-# contraction, no reassociation) and every lane is bit-identical to the scalar run.
-# A per-lane "reading" flag of issue 13 is one more ``c[cb + (C_FLAG) * cs]`` select here.
-
+# `_rhs_s` takes the state as a 14-tuple of scalars and reads coefficient k at
+# ``c[cb + k * cs]``: a (NC,) row with (cb, cs) = (0, 1) for one trajectory, or the SIMD
+# block's work vector with (cb, cs) = (W_C · LANES + q, LANES) for lane q. It returns
+# the 14 derivatives as a tuple. Both loops (the scalar `_rk4_steps` and the lane loop
+# of `_block_steps`) call the same `_rk4_step_s`, which calls `_rhs_s` four times, so
+# the scalar and the SIMD forms compile to the same IEEE operations in the same order
+# (fastmath off: no fma contraction, no reassociation) and every lane is bit-identical
+# to the scalar run. Issue 13's per-lane "reading" flags are one more coefficient
+# ``c[cb + C_FLAG * cs]`` and a select here; a per-step Ω is a per-step `_set_period`.
 
 @njit(cache=True, inline="always")
 def _backlash(x, b):
@@ -186,11 +186,12 @@ def rk4_period(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
         tab: (2N+1, 4) ``mesh_tables(params, N)``.
         omega: Ω_k, the mesh frequency over this period (> 0).
         n_steps: N, RK4 steps per period; must match ``tab``.
-        k1: (14,) scratch array for the first RK4 stage.
-        k2: (14,) scratch array for the second stage.
-        k3: (14,) scratch array for the third stage.
-        k4: (14,) scratch array for the fourth stage.
-        tmp: (14,) scratch array for the stage states.
+        k1: Unused (the stages live in registers since issue 12); kept so that the
+            callers in ``gear_env.analysis`` need not change.
+        k2: Unused, as ``k1``.
+        k3: Unused, as ``k1``.
+        k4: Unused, as ``k1``.
+        tmp: Unused, as ``k1``.
 
     Returns:
         The nondimensional duration of the period, 2π / Ω_k.
@@ -207,13 +208,8 @@ def _advance(x, omegas, c, tab, n_steps, out, skip):
     trajectories itself, e.g. a fused ``prange`` loop in the vector env. Exported as
     `advance_nb`.
     """
-    k1 = np.empty(N_STATE)
-    k2 = np.empty(N_STATE)
-    k3 = np.empty(N_STATE)
-    k4 = np.empty(N_STATE)
-    tmp = np.empty(N_STATE)
     for k in range(omegas.shape[0]):
-        rk4_period(x, c, tab, omegas[k], n_steps, k1, k2, k3, k4, tmp)
+        _rk4_steps(x, c, tab, omegas[k], n_steps, 0, n_steps)
         if k >= skip:
             for i in range(N_STATE):
                 out[k - skip, i] = x[i]
@@ -396,11 +392,6 @@ def _advance_batch(xs, omegas, cs, tab, n_steps, out, skip):
 @njit(cache=True)
 def _time_history(x, omegas, c, tab, n_steps, tau_out, x_out):
     """Record the state at every RK4 step (the same steps as `rk4_period`)."""
-    k1 = np.empty(N_STATE)
-    k2 = np.empty(N_STATE)
-    k3 = np.empty(N_STATE)
-    k4 = np.empty(N_STATE)
-    tmp = np.empty(N_STATE)
     row = 0
     tau = 0.0
     tau_out[0] = 0.0

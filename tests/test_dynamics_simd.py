@@ -1,0 +1,147 @@
+"""The SIMD block kernel is bit-identical to the scalar kernel, lane by lane (issue 12).
+
+The reference for every lane is the scalar one-trajectory loop (``dyn.advance``), run on
+that lane's own state, coefficients and mesh frequencies. Equality is exact
+(``np.array_equal`` with NaN positions compared), never a tolerance.
+"""
+
+import numba
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from gear_env import dynamics as dyn
+from gear_env.noise import mesh_frequencies
+from gear_env.params import ModelParams
+
+N = 16  # few steps per period keep the suite fast; the arithmetic is the same for any N
+
+
+def _scalar(x0, omegas, coefs, tab, n):
+    """Each row alone through the scalar kernel: (B, P, 14) points."""
+    out = np.empty((x0.shape[0], omegas.shape[1], dyn.N_STATE))
+    for j in range(x0.shape[0]):
+        x = x0[j].copy()
+        dyn.advance(x, omegas[j], np.ascontiguousarray(coefs[j]), tab, n, out[j])
+    return out
+
+
+def _mixed_batch(batch: int, periods: int, seed: int):
+    """Random states, per-row μ, Δξ, f_m, b, k_i2 and noisy Ω_k: nothing shared by rows."""
+    rng = np.random.default_rng(seed)
+    p = ModelParams()
+    coefs = np.repeat(p.pack()[None, :], batch, axis=0)
+    coefs[:, dyn.C_MU] = rng.uniform(0.0, 1.0, batch)
+    coefs[:, dyn.C_DXI] = rng.uniform(0.0, 0.2, batch)
+    coefs[:, dyn.C_FM] = rng.uniform(0.0, 0.3, batch)
+    coefs[:, dyn.C_B] = rng.uniform(0.5, 1.5, batch)
+    coefs[:, dyn.C_K2 : dyn.C_K2 + 7] *= rng.uniform(0.8, 1.2, (batch, 7))
+    nominal = rng.uniform(0.4, 1.6, batch)
+    variance = rng.choice([0.0, 0.00522, 0.0522], batch)
+    omegas = np.stack([mesh_frequencies(w, v, periods, rng) for w, v in zip(nominal, variance, strict=True)])
+    x0 = rng.normal(0.0, 0.5, (batch, dyn.N_STATE))
+    return x0, omegas, coefs, dyn.mesh_tables(p, N)
+
+
+@pytest.mark.parametrize("batch", [1, 2, 3, 4, 5, 7, 9, 13])
+def test_batch_bit_identical_to_scalar_for_any_batch_size(batch):
+    x0, om, cs, tab = _mixed_batch(batch, 40, seed=batch)
+    got = dyn.period_map_batch(x0, om, cs, tab, N)
+    assert np.array_equal(got, _scalar(x0, om, cs, tab, N))
+
+
+def test_block_forms_agree_and_advance_in_place():
+    x0, om, cs, tab = _mixed_batch(6, 25, seed=3)
+    ref = _scalar(x0, om, cs, tab, N)
+    # rows form, two calls over disjoint row ranges, recording from period 5 on
+    xs = x0.copy()
+    out = np.full((6, 20, dyn.N_STATE), np.nan)
+    dyn.advance_rows_nb(xs, om, cs, 0, 1, tab, N, out, 5)
+    dyn.advance_rows_nb(xs, om, cs, 1, 6, tab, N, out, 5)
+    assert np.array_equal(out, ref[:, 5:]) and np.array_equal(xs, ref[:, -1])
+    # structure-of-arrays form
+    X = np.ascontiguousarray(x0.T)
+    out_soa = np.empty((25, dyn.N_STATE, 6))
+    dyn.advance_block_nb(X, np.ascontiguousarray(om.T), np.ascontiguousarray(cs.T), tab, N, out_soa, 0)
+    assert np.array_equal(out_soa, ref.transpose(1, 2, 0)) and np.array_equal(X.T, ref[:, -1])
+    # the hot-loop wrapper
+    xs = x0.copy()
+    out = np.empty((6, 25, dyn.N_STATE))
+    dyn.advance_batch(xs, om, cs, tab, N, out)
+    assert np.array_equal(out, ref)
+
+
+def test_diverging_lane_leaves_the_others_alone_and_matches_scalar():
+    x0, om, cs, tab = _mixed_batch(7, 60, seed=5)
+    cs[2, dyn.C_XI1 : dyn.C_XI1 + 7] = -3.0  # negative damping: lane 2 grows without bound
+    x0[5] = 1e308  # lane 5 overflows to inf, then inf - inf = NaN
+    got = dyn.period_map_batch(x0, om, cs, tab, N)
+    ref = _scalar(x0, om, cs, tab, N)
+    assert not np.all(np.isfinite(got[2, -1])) and not np.all(np.isfinite(got[5, -1]))
+    assert np.array_equal(got, ref, equal_nan=True)
+    assert np.array_equal(np.signbit(got), np.signbit(ref))  # same ±inf (and NaN signs)
+    healthy = [0, 1, 3, 4, 6]
+    assert np.all(np.isfinite(got[healthy]))
+    alone = dyn.period_map_batch(x0[healthy], om[healthy], cs[healthy], tab, N)
+    assert np.array_equal(got[healthy], alone)
+
+
+def test_backlash_is_the_three_branch_form():
+    # f(x) = x − clamp(x, −b, b), branch-free, equals x − b / 0 / x + b bit for bit
+    # (sign of zero included) for finite and infinite x.
+    rng = np.random.default_rng(0)
+    for b in (1.0, 0.37):
+        xs = np.concatenate([
+            rng.normal(0.0, 2.0, 2000),
+            [-b, b, -0.0, 0.0, np.nextafter(b, 2), np.nextafter(b, 0), np.nextafter(-b, -2),
+             np.nextafter(-b, 0), 1e300, -1e300, np.inf, -np.inf],
+        ])  # fmt: skip
+        for x in xs:
+            want = x - b if x > b else (x + b if x < -b else 0.0)
+            got = dyn._backlash(x, b)
+            assert got == want and np.signbit(got) == np.signbit(want), (x, b)
+    assert np.isnan(dyn._backlash(np.nan, 1.0))  # a NaN state stays NaN in every lane
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    batch=st.integers(1, 11),
+    seed=st.integers(0, 2**31 - 1),
+    omega=st.floats(0.05, 3.0),
+    mu=st.floats(0.0, 2.0),
+    dxi=st.floats(0.0, 1.0),
+)
+def test_property_any_parameters_bit_identical(batch, seed, omega, mu, dxi):
+    x0, om, cs, tab = _mixed_batch(batch, 6, seed)
+    om[0] = omega
+    cs[-1, dyn.C_MU] = mu
+    cs[-1, dyn.C_DXI] = dxi
+    got = dyn.period_map_batch(x0, om, cs, tab, N)
+    assert np.array_equal(got, _scalar(x0, om, cs, tab, N), equal_nan=True)
+
+
+def _host_has_avx2() -> bool:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            return " avx2" in fh.read()
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _host_has_avx2(), reason="the packed-register check needs an AVX2 host")
+def test_lane_loop_is_vectorised_and_nothing_is_fused():
+    # numba cannot inspect cached code, so the kernel's own Python bodies are compiled
+    # afresh here (same source, same flags: fastmath off).
+    w = np.zeros(dyn.W_SIZE)
+    tab = dyn.mesh_tables(ModelParams(), 8)
+    block = numba.njit(dyn._block_steps.py_func)
+    block(w, tab, 8)
+    asm = block.inspect_asm(block.signatures[0])
+    assert asm.count("vmulpd") >= 100 and asm.count("vmulsd") < 10  # packed, not scalar
+    assert "ymm" in asm or "zmm" in asm
+    assert "vfmadd" not in asm  # no contraction: the same roundings as the scalar loop
+    scalar = numba.njit(dyn._advance.py_func)
+    scalar(np.zeros(14), np.ones(1), ModelParams().pack(), tab, 8, np.empty((1, 14)), 0)
+    asm = scalar.inspect_asm(scalar.signatures[0])
+    assert asm.count("vmulsd") >= 100 and "vfmadd" not in asm
