@@ -1,60 +1,249 @@
-"""Mesh periods per second of the RK4 kernel against what a user would otherwise write.
+"""Speed of the RK4 kernel: scalar, SIMD-batched on 1 and on all cores, against C anchors.
 
-Prints, at N = 256 RK4 steps per mesh period on one core, after compilation:
-  * gear_env's numba kernel (`dynamics.period_map`);
-  * `scipy.integrate.solve_ivp` (DOP853) on the same model and the same periods;
-  * a plain Python/numpy RK4 loop over the same RHS;
-and each one's ratio to the kernel, plus numba's cold compile time (measured in a
-fresh process with an empty cache directory).
+Part 1 (issue 12), a batch of B = 64 trajectories, N = 128 RK4 steps per period,
+P = 200 periods, ω_j = 1.2 + 0.001 j (a different ω per trajectory), MODEL.md's model:
+  * the scalar kernel, one trajectory at a time (`dynamics.advance`);
+  * the SIMD batched kernel (`dynamics.advance_batch`) on 1 core and on all cores;
+  * the C anchor /work/shared/anchors/kernel_avx2.c, built with gcc into a temporary
+    directory in this run: the same RK4 once scalar and once with 4 trajectories per
+    AVX2 register (if gcc or the file is missing, this is said and the rest printed);
+all timed interleaved, best of ``--repeats`` rounds, so that the ratios compare runs
+under the same load. Then the flops per RK4 step (counted from the right-hand side as
+written, and as compiled), the GFLOP/s reached and the fraction of the core's
+double-precision peak (assumptions printed).
 
-Both baselines call the kernel's own right-hand side (`dynamics.make_rhs`, a compiled
-function) so that no second copy of the physics exists; a pure-numpy RHS would only be
-slower, so the ratios printed are lower bounds of the speed-up.
+Part 2 (``--baselines``, default on): mesh periods/s of `dynamics.period_map` at N = 256
+on one core against `scipy.integrate.solve_ivp` (DOP853) and a Python/numpy RK4 loop;
+both baselines call the kernel's own compiled RHS (`dynamics.make_rhs`), so no second copy
+of the physics exists and the ratios are lower bounds.
 
-Usage: python benchmarks/bench_kernel.py [--periods 4000] [--quick]
+Numba's cold compile time (fresh process, empty cache) is measured separately and
+printed; every figure above is taken after compilation.
+
+Usage: python benchmarks/bench_kernel.py [--repeats 5] [--periods 200] [--no-baselines] [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import re
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
 
+import numba
 import numpy as np
+from _timing import best_of, cold_compile_seconds
+from scipy.integrate import solve_ivp
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")  # one core for every figure here
+from gear_env import dynamics as dyn
+from gear_env.params import ModelParams
 
-from _timing import best_of, cold_compile_seconds  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
-
-from gear_env import dynamics as dyn  # noqa: E402
-from gear_env.params import ModelParams  # noqa: E402
-
-N = 256
+ANCHOR = Path("/work/shared/anchors/kernel_avx2.c")
+B, N_BATCH = 64, 128  # the issue's operating point (also the anchor's)
+N = 256  # part 2
 OMEGA = 1.2  # chaotic under MODEL.md's defaults: the hard case for adaptive steps
 
+# Flops of one RHS evaluation as written in dynamics._rhs_s (adds, subtractions and
+# multiplications; the backlash's two selects are not counted):
+#   backlash x − clamp: 1; κ f: 1; M_i = (2ξ_i2) x14 + k_i2 κf: 4 × 7 = 28;
+#   x2', x8' (with μ λ M): 7 × 2 = 14; x4', x6', x10', x12': 5 × 4 = 20; x14': 14.
+FLOPS_RHS = 1 + 1 + 28 + 14 + 20 + 14
+# One RK4 step: 4 RHS, three stage states s + a k (2 × 14 each), and the update
+# s + h/6 (k1 + 2 (k2 + k3) + k4) (6 × 14).
+FLOPS_STEP = 4 * FLOPS_RHS + 3 * 2 * 14 + 6 * 14
+
+# A dependent chain of 1-cycle integer adds: its rate is the core's clock under load.
+CLOCK_PROBE = r"""
+#include <stdio.h>
+#include <time.h>
+int main(void) {
+  struct timespec a, b; long x = 0, n = 200000000;
+  clock_gettime(CLOCK_MONOTONIC, &a);
+  for (long i = 0; i < n; i += 8)
+    __asm__ volatile("add $1,%0\n\tadd $1,%0\n\tadd $1,%0\n\tadd $1,%0\n\t"
+                     "add $1,%0\n\tadd $1,%0\n\tadd $1,%0\n\tadd $1,%0" : "+r"(x));
+  clock_gettime(CLOCK_MONOTONIC, &b);
+  printf("%f\n", n / ((b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec)) / 1e9);
+  return x == 0;
+}
+"""
 
 COMPILE_CODE = (
     "import time, numpy as np; t = time.perf_counter();"
-    "from gear_env import dynamics as dyn;"
+    "from gear_env import dynamics as dyn; from gear_env.params import ModelParams;"
     "dyn.period_map(np.zeros(14), np.ones(1), steps_per_period=8);"
+    "dyn.period_map_batch(np.zeros((5, 14)), np.ones((5, 1)), ModelParams().pack(),"
+    " dyn.mesh_tables(ModelParams(), 8), 8);"
     "print(time.perf_counter() - t)"
 )
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--periods", type=int, default=4000, help="periods for the kernel timing")
-    ap.add_argument("--quick", action="store_true", help="fewer baseline periods")
-    args = ap.parse_args()
+def _build(tmp: Path) -> tuple[Path | None, Path | None, str]:
+    """Compile the anchor and the clock probe; (anchor, probe, message)."""
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        return None, None, "gcc not found: the C anchor is not built"
+    probe_src = tmp / "clock.c"
+    probe_src.write_text(CLOCK_PROBE)
+    probe = tmp / "clock"
+    ok = subprocess.run([gcc, "-O1", "-o", str(probe), str(probe_src)], capture_output=True)
+    probe = probe if ok.returncode == 0 else None
+    if not ANCHOR.is_file():
+        return None, probe, f"{ANCHOR} not found: the C anchor is not built"
+    exe = tmp / "kernel_avx2"
+    cmd = [gcc, "-O3", "-march=native", "-ffp-contract=off", "-o", str(exe), str(ANCHOR), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        return None, probe, f"the C anchor did not build: {res.stderr.strip().splitlines()[-1:]}"
+    return exe, probe, "built with: " + " ".join(cmd[:5]) + " (in a temporary directory)"
 
+
+def _run_anchor(exe: Path, periods: int) -> tuple[float, float, int]:
+    out = subprocess.run([str(exe), str(N_BATCH), str(periods), str(B)], capture_output=True,
+                         text=True, check=True).stdout
+    m = re.search(r"scalar ([\d.]+) us.*AVX2x4 ([\d.]+) us.*bit-identical: (\d+)", out)
+    return float(m.group(1)), float(m.group(2)), int(m.group(3))
+
+
+def _cpu() -> tuple[str, float, set[str]]:
+    name, mhz, flags = "unknown CPU", float("nan"), set()
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return name, mhz, flags
+    if m := re.search(r"model name\s*:\s*(.+)", text):
+        name = m.group(1).strip()
+    if m := re.search(r"cpu MHz\s*:\s*([\d.]+)", text):
+        mhz = float(m.group(1))
+    if m := re.search(r"flags\s*:\s*(.+)", text):
+        flags = set(m.group(1).split())
+    return name, mhz, flags
+
+
+def _compiled_flops_per_step() -> tuple[int, str]:
+    """Packed add/sub/mul instructions of one step of the SIMD lane loop, per lane."""
+    block = numba.njit(dyn._block_steps.py_func)  # a fresh compile: cached code has no asm
+    block(np.zeros(dyn.W_SIZE), dyn.mesh_tables(ModelParams(), 8), 8)
+    asm = block.inspect_asm(block.signatures[0])
+    packed = sum(len(re.findall(rf"\b{op}pd\b", asm)) for op in ("vmul", "vadd", "vsub"))
+    scalar = sum(len(re.findall(rf"\b{op}sd\b", asm)) for op in ("vmul", "vadd", "vsub"))
+    regs = "zmm" if "zmm" in asm else ("ymm" if "ymm" in asm else "xmm")
+    fused = len(re.findall(r"\bvfn?m(add|sub)", asm))
+    return packed, f"{packed} packed add/sub/mul on {regs} per 4 lanes, {scalar} scalar, {fused} fma"
+
+
+def part1(args) -> None:
+    threads = numba.config.NUMBA_NUM_THREADS
+    p = ModelParams()
+    tab = dyn.mesh_tables(p, N_BATCH)
+    P = args.periods
+    om = np.ascontiguousarray((1.2 + 0.001 * np.arange(B))[:, None] * np.ones((1, P)))
+    cs = np.ascontiguousarray(np.repeat(p.pack()[None, :], B, axis=0))
+    x0 = np.zeros((B, dyn.N_STATE))
+    out = np.empty((B, P, dyn.N_STATE))
+    out1 = np.empty((P, dyn.N_STATE))
+
+    def scalar():
+        for j in range(B):
+            dyn.advance(x0[j].copy(), om[j], cs[j], tab, N_BATCH, out1)
+
+    def batch(n_threads):
+        numba.set_num_threads(n_threads)
+        dyn.advance_batch(x0.copy(), om, cs, tab, N_BATCH, out)
+
+    t = time.perf_counter()
+    scalar()
+    batch(1)
+    batch(threads)
+    warm = time.perf_counter() - t  # loads the cache (or compiles); not in any figure below
+    # the batch is bit-identical to the scalar kernel (asserted, not assumed)
+    ref = np.empty((P, dyn.N_STATE))
+    dyn.advance(x0[B - 1].copy(), om[B - 1], cs[B - 1], tab, N_BATCH, ref)
+    assert np.array_equal(out[B - 1], ref)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        exe, probe, msg = _build(Path(tmp))
+        times = {"scalar": [], "batch1": [], "batchN": [], "c_scalar": [], "c_avx2": [], "ghz": []}
+        bad = 0
+        for _ in range(args.repeats):  # interleaved rounds: every method sees the same load
+            times["scalar"].append(best_of(scalar, 1))
+            times["batch1"].append(best_of(lambda: batch(1), 1))
+            times["batchN"].append(best_of(lambda: batch(threads), 1))
+            if exe is not None:
+                cs_us, cv_us, nbad = _run_anchor(exe, P)
+                times["c_scalar"].append(cs_us)
+                times["c_avx2"].append(cv_us)
+                bad = max(bad, nbad)
+            if probe is not None:
+                ghz = subprocess.run([str(probe)], capture_output=True, text=True).stdout
+                times["ghz"].append(float(ghz))
+    numba.set_num_threads(threads)
+
+    per = B * P
+    us = {k: min(v) / per * 1e6 for k, v in times.items() if v and k in ("scalar", "batch1", "batchN")}
+    for k in ("c_scalar", "c_avx2"):
+        if times[k]:
+            us[k] = min(times[k])
+    name, mhz, flags = _cpu()
+    print(f"part 1: B = {B} trajectories, N = {N_BATCH} steps/period, P = {P} periods, "
+          f"ω differs per trajectory; best of {args.repeats} interleaved rounds")
+    print(f"CPU: {name}, {os.cpu_count()} logical CPUs, numba threads {threads}")
+    print(f"C anchor: {msg}")
+    rows = [
+        ("gear_env scalar kernel (dynamics.advance), 1 core", "scalar"),
+        ("gear_env SIMD batch (advance_batch), 1 core", "batch1"),
+        (f"gear_env SIMD batch (advance_batch), {threads} threads", "batchN"),
+        ("C anchor, scalar, gcc -O3", "c_scalar"),
+        ("C anchor, AVX2 4 lanes, gcc -O3", "c_avx2"),
+    ]
+    print(f"{'kernel':50s} {'µs/traj-period':>15s} {'ns/RK4 step':>12s}")
+    for label, key in rows:
+        if key in us:
+            print(f"{label:50s} {us[key]:15.2f} {us[key] * 1e3 / N_BATCH:12.1f}")
+    print(f"SIMD batch (1 core) vs gear_env scalar: {us['scalar'] / us['batch1']:.2f}x faster; "
+          f"{threads} threads vs 1: {us['batch1'] / us['batchN']:.2f}x")
+    if "c_avx2" in us:
+        print(f"SIMD batch (1 core) vs C scalar: {us['c_scalar'] / us['batch1']:.2f}x "
+              f"(target >= 3); rate vs C AVX2: {us['c_avx2'] / us['batch1']:.2f} (target >= 0.8); "
+              f"C AVX2 vs C scalar: {us['c_scalar'] / us['c_avx2']:.2f}x; "
+              f"C lanes not bit-identical: {bad}")
+        print(f"gear_env scalar vs C scalar: {us['c_scalar'] / us['scalar']:.2f} of its rate")
+
+    compiled, how = _compiled_flops_per_step()
+    gflops = FLOPS_STEP * N_BATCH / (us["batch1"] * 1e-6) / 1e9
+    print(f"flops per RK4 step: {FLOPS_STEP} as written (RHS {FLOPS_RHS} × 4 + stage updates "
+          f"{FLOPS_STEP - 4 * FLOPS_RHS}); compiled: {how}, i.e. {compiled} per lane-step "
+          "(coefficient-only products are hoisted, common subexpressions merged)")
+    width = 8 if "avx512f" in flags else (4 if "avx2" in flags or "avx" in flags else 2)
+    fma = 2 if "fma" in flags else 1
+    units = 2
+    ghz = max(times["ghz"]) if times["ghz"] else mhz / 1e3
+    src = "measured by a chain of 1-cycle integer adds" if times["ghz"] else "cpuinfo 'cpu MHz'"
+    peak = ghz * width * fma * units
+    ceiling = ghz * 4 * units  # 256-bit add/mul on 2 ports, no contraction (bit-identity)
+    print(f"GFLOP/s, 1 core: {gflops:.1f} (as written), {compiled * N_BATCH / us['batch1'] / 1e3:.1f} "
+          f"(as compiled); SIMD batch on {threads} threads: {gflops * us['batch1'] / us['batchN']:.1f}")
+    print(f"peak, 1 core: {peak:.1f} GFLOP/s = {ghz:.2f} GHz ({src}; cpuinfo says {mhz / 1e3:.2f}) "
+          f"× {width} doubles ({'AVX-512' if width == 8 else 'AVX2'}) × {fma} (FMA) × {units} FMA units "
+          f"(assumed: Skylake-SP and later server cores have 2) -> {gflops / peak:.1%} of peak "
+          f"(as written), {compiled * N_BATCH / us['batch1'] / 1e3 / peak:.1%} (as compiled)")
+    print(f"ceiling without contraction on 4-lane ymm (2 add/mul ports): {ceiling:.1f} GFLOP/s -> "
+          f"{compiled * N_BATCH / us['batch1'] / 1e3 / ceiling:.1%} of it as compiled")
+    print(f"cache load / first call before timing: {warm:.1f} s (not in the figures)")
+
+
+def part2(args) -> None:
+    numba.set_num_threads(1)
     p = ModelParams()
     x0 = np.zeros(dyn.N_STATE)
+    periods = 1000 if args.quick else 4000
     dyn.period_map(x0, np.full(2, OMEGA), params=p, steps_per_period=N)  # compile/load
-    kernel = best_of(
-        lambda: dyn.period_map(x0, np.full(args.periods, OMEGA), params=p, steps_per_period=N), 5
-    )
-    k_rate = args.periods / kernel
-
+    kernel = best_of(lambda: dyn.period_map(x0, np.full(periods, OMEGA), params=p, steps_per_period=N), 5)
+    k_rate = periods / kernel
     f = dyn.make_rhs(p, OMEGA)
     T = 2 * np.pi / OMEGA
     n_ivp = 5 if args.quick else 20
@@ -66,7 +255,6 @@ def main() -> None:
 
     ivp_rate = n_ivp / best_of(lambda: ivp(1e-8, 1e-10), 2)
     ivp_tight_rate = n_ivp / best_of(lambda: ivp(1e-10, 1e-12), 2)
-
     n_np = 5 if args.quick else 20
     h = T / N
 
@@ -83,24 +271,35 @@ def main() -> None:
                 t += h
         return y
 
-    np_t = best_of(numpy_rk4, 2)
-    np_rate = n_np / np_t
-
-    compile_s = cold_compile_seconds(COMPILE_CODE)
-    step_ns = kernel / (args.periods * N) * 1e9
-    print(f"gear_env kernel benchmark: ω = {OMEGA}, N = {N} RK4 steps/period, 1 core")
-    print(f"{'method':42s} {'periods/s':>12s} {'µs/period':>11s} {'kernel is x faster':>19s}")
-    rows = [
+    np_rate = n_np / best_of(numpy_rk4, 2)
+    print(f"\npart 2: one trajectory, ω = {OMEGA}, N = {N} RK4 steps/period, 1 core")
+    print(f"{'method':44s} {'periods/s':>12s} {'µs/period':>11s} {'kernel is x faster':>19s}")
+    for name, rate in [
         ("gear_env numba RK4 (dynamics.period_map)", k_rate),
         ("scipy solve_ivp DOP853 rtol=1e-8 atol=1e-10", ivp_rate),
         ("scipy solve_ivp DOP853 rtol=1e-10 (tests)", ivp_tight_rate),
         ("Python/numpy RK4 loop, same RHS", np_rate),
-    ]
-    for name, rate in rows:
-        print(f"{name:42s} {rate:12.1f} {1e6 / rate:11.2f} {k_rate / rate:19.1f}")
-    print(f"kernel: {step_ns:.1f} ns per RK4 step (4 RHS evaluations)")
-    print("reference: C, gcc -O3, same RK4: ~80 ns/step, ~21 µs/period (issue 2, same machines)")
-    print(f"numba cold compile (empty cache, fresh process): {compile_s:.1f} s; later runs load it")
+    ]:
+        print(f"{name:44s} {rate:12.1f} {1e6 / rate:11.2f} {k_rate / rate:19.1f}")
+    print(f"kernel: {kernel / (periods * N) * 1e9:.1f} ns per RK4 step (4 RHS evaluations)")
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5, help="interleaved timing rounds (best of)")
+    ap.add_argument("--periods", type=int, default=200, help="periods per trajectory in part 1")
+    ap.add_argument("--no-baselines", action="store_true", help="skip part 2 (solve_ivp, numpy)")
+    ap.add_argument("--quick", action="store_true", help="fewer periods in part 2")
+    args = ap.parse_args()
+    if args.repeats < 1 or args.periods < 1:
+        ap.error(f"--repeats and --periods must be >= 1, got {args.repeats} and {args.periods}")
+    part1(args)
+    if not args.no_baselines:
+        part2(args)
+    compile_s = cold_compile_seconds(COMPILE_CODE)
+    print(f"\nnumba cold compile of the scalar and batched kernels (empty cache, fresh process): "
+          f"{compile_s:.1f} s; later runs load the cache")
 
 
 if __name__ == "__main__":

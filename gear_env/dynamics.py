@@ -67,7 +67,8 @@ MIN_STEPS_PER_PERIOD = 8  # issue 2: fewer steps per period is refused
 # the scalar and the SIMD forms compile to the same IEEE operations in the same order
 # (fastmath off: no fma contraction, no reassociation) and every lane is bit-identical
 # to the scalar run. Issue 13's per-lane "reading" flags are one more coefficient
-# ``c[cb + C_FLAG * cs]`` and a select here; a per-step Ω is a per-step `_set_period`.
+# ``c[cb + C_FLAG * cs]`` and a select here; a per-step Ω (issue 13) sets the lanes' step
+# constants (`set_lane_period_nb`) before each step instead of each period.
 
 @njit(cache=True, inline="always")
 def _backlash(x, b):
@@ -277,9 +278,12 @@ def _block_steps(w, tab, n_steps):
             w[13 * L + q] = r[13]
 
 
-@njit(cache=True, inline="always")
-def _set_period(w, q, omega, n_steps):
-    # Lane q's step constants for a period at Ω, computed exactly as in `_rk4_steps`.
+@njit(cache=True)
+def set_lane_period_nb(w, q, omega, n_steps):
+    """Lane q of the work vector ``w`` integrates its next period at Ω = ``omega``.
+
+    The step constants h, h/2, h/6 and Ω² are computed exactly as in the scalar loop.
+    """
     h = TWO_PI / (omega * n_steps)
     w[W_H * LANES + q] = h
     w[(W_H + 1) * LANES + q] = 0.5 * h
@@ -288,13 +292,35 @@ def _set_period(w, q, omega, n_steps):
 
 
 @njit(cache=True)
+def set_lane_state_nb(w, q, x):
+    """Copy the (14,) state ``x`` into lane q of ``w``."""
+    for i in range(N_STATE):
+        w[i * LANES + q] = x[i]
+
+
+@njit(cache=True)
+def get_lane_state_nb(w, q, x):
+    """Copy lane q's state out of ``w`` into the (14,) array ``x``."""
+    for i in range(N_STATE):
+        x[i] = w[i * LANES + q]
+
+
+@njit(cache=True)
+def set_lane_coefs_nb(w, q, c):
+    """Copy the (NC,) packed coefficients ``c`` into lane q of ``w``."""
+    for k in range(NC):
+        w[(W_C + k) * LANES + q] = c[k]
+
+
+@njit(cache=True)
 def block_period_nb(w, tab, n_steps):
     """Advance the LANES lanes of the work vector ``w`` by one mesh period, in place.
 
-    The innermost njit building block: ``w`` (W_SIZE,) holds the lanes' states,
-    coefficients and step constants (layout above; `_set_period` fills the step
-    constants). Use `advance_rows_nb` / `advance_block_nb` unless you keep ``w``
-    across calls yourself.
+    The innermost njit building block, for njit code that keeps its own per-period
+    bookkeeping between periods (the Lyapunov twins, the vector env's step): fill a
+    ``w = np.empty(W_SIZE)`` with `set_lane_state_nb`, `set_lane_coefs_nb` and, before
+    every period, `set_lane_period_nb`; read the states back with `get_lane_state_nb`.
+    Unused lanes must hold a valid trajectory (e.g. a copy of a used one).
     """
     _block_steps(w, tab, n_steps)
 
@@ -320,27 +346,22 @@ def advance_rows_nb(xs, omegas, cs, j0, j1, tab, n_steps, out, skip):
         out: (B, P - skip, 14) receives the Poincaré points from period ``skip`` on.
         skip: Periods not recorded.
     """
-    L = LANES
     w = np.empty(W_SIZE)
-    for g in range(j0, j1, L):
-        n_live = min(L, j1 - g)
-        for q in range(L):
+    for g in range(j0, j1, LANES):
+        n_live = min(LANES, j1 - g)
+        for q in range(LANES):
             j = g + q if q < n_live else g
-            for i in range(N_STATE):
-                w[i * L + q] = xs[j, i]
-            for k in range(NC):
-                w[(W_C + k) * L + q] = cs[j, k]
+            set_lane_state_nb(w, q, xs[j])
+            set_lane_coefs_nb(w, q, cs[j])
         for k in range(omegas.shape[1]):
-            for q in range(L):
-                _set_period(w, q, omegas[g + q if q < n_live else g, k], n_steps)
+            for q in range(LANES):
+                set_lane_period_nb(w, q, omegas[g + q if q < n_live else g, k], n_steps)
             _block_steps(w, tab, n_steps)
             if k >= skip:
                 for q in range(n_live):
-                    for i in range(N_STATE):
-                        out[g + q, k - skip, i] = w[i * L + q]
+                    get_lane_state_nb(w, q, out[g + q, k - skip])
         for q in range(n_live):
-            for i in range(N_STATE):
-                xs[g + q, i] = w[i * L + q]
+            get_lane_state_nb(w, q, xs[g + q])
 
 
 @njit(cache=True)
@@ -356,28 +377,23 @@ def advance_block_nb(X, omegas, C, tab, n_steps, out, skip):
         out: (P - skip, 14, W) Poincaré points from period ``skip`` on.
         skip: Periods not recorded.
     """
-    L = LANES
     W = X.shape[1]
     w = np.empty(W_SIZE)
-    for g in range(0, W, L):
-        n_live = min(L, W - g)
-        for q in range(L):
+    for g in range(0, W, LANES):
+        n_live = min(LANES, W - g)
+        for q in range(LANES):
             j = g + q if q < n_live else g
-            for i in range(N_STATE):
-                w[i * L + q] = X[i, j]
-            for k in range(NC):
-                w[(W_C + k) * L + q] = C[k, j]
+            set_lane_state_nb(w, q, X[:, j])
+            set_lane_coefs_nb(w, q, C[:, j])
         for k in range(omegas.shape[0]):
-            for q in range(L):
-                _set_period(w, q, omegas[k, g + q if q < n_live else g], n_steps)
+            for q in range(LANES):
+                set_lane_period_nb(w, q, omegas[k, g + q if q < n_live else g], n_steps)
             _block_steps(w, tab, n_steps)
             if k >= skip:
                 for q in range(n_live):
-                    for i in range(N_STATE):
-                        out[k - skip, i, g + q] = w[i * L + q]
+                    get_lane_state_nb(w, q, out[k - skip, :, g + q])
         for q in range(n_live):
-            for i in range(N_STATE):
-                X[i, g + q] = w[i * L + q]
+            get_lane_state_nb(w, q, X[:, g + q])
 
 
 @njit(cache=True, parallel=True)
