@@ -56,18 +56,20 @@ FLOPS_RHS = 1 + 1 + 28 + 14 + 20 + 14
 # s + h/6 (k1 + 2 (k2 + k3) + k4) (6 × 14).
 FLOPS_STEP = 4 * FLOPS_RHS + 3 * 2 * 14 + 6 * 14
 
-# A dependent chain of 1-cycle integer adds: its rate is the core's clock under load.
+# A dependent chain of integer multiplies, 3 cycles each on every x86-64 core since
+# Nehalem and Zen (Agner Fog's instruction tables; an add chain is no use: recent Intel
+# cores fold immediate adds at rename): its rate is the core's clock under load.
 CLOCK_PROBE = r"""
 #include <stdio.h>
 #include <time.h>
 int main(void) {
-  struct timespec a, b; long x = 0, n = 200000000;
+  struct timespec a, b; long x = 3, n = 100000000;
   clock_gettime(CLOCK_MONOTONIC, &a);
   for (long i = 0; i < n; i += 8)
-    __asm__ volatile("add $1,%0\n\tadd $1,%0\n\tadd $1,%0\n\tadd $1,%0\n\t"
-                     "add $1,%0\n\tadd $1,%0\n\tadd $1,%0\n\tadd $1,%0" : "+r"(x));
+    __asm__ volatile("imul $3,%0\n\timul $3,%0\n\timul $3,%0\n\timul $3,%0\n\t"
+                     "imul $3,%0\n\timul $3,%0\n\timul $3,%0\n\timul $3,%0" : "+r"(x));
   clock_gettime(CLOCK_MONOTONIC, &b);
-  printf("%f\n", n / ((b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec)) / 1e9);
+  printf("%f\n", 3.0 * n / ((b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec)) / 1e9);
   return x == 0;
 }
 """
@@ -222,7 +224,7 @@ def part1(args) -> None:
     fma = 2 if "fma" in flags else 1
     units = 2
     ghz = max(times["ghz"]) if times["ghz"] else mhz / 1e3
-    src = "measured by a chain of 1-cycle integer adds" if times["ghz"] else "cpuinfo 'cpu MHz'"
+    src = "measured by a chain of 3-cycle integer multiplies" if times["ghz"] else "cpuinfo 'cpu MHz'"
     peak = ghz * width * fma * units
     ceiling = ghz * 4 * units  # 256-bit add/mul on 2 ports, no contraction (bit-identity)
     print(f"GFLOP/s, 1 core: {gflops:.1f} (as written), {compiled * N_BATCH / us['batch1'] / 1e3:.1f} "

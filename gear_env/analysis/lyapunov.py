@@ -3,7 +3,8 @@
 ``lyapunov(params, omega; variance, seed, transient, n_periods, ...) -> LyapunovResult``
 
 A reference trajectory ``x`` and a neighbour ``y = x + d0 e`` are advanced together by
-the kernel's RK4 mesh-period map (``gear_env.dynamics.rk4_period``), both with the same
+the kernel's RK4 mesh-period map (two lanes of one SIMD block, ``dyn.block_period_nb``,
+bit-identical to ``dyn.rk4_period``), both with the same
 mesh frequency ``Ω_k`` in period k: under noise this is the exponent of the random
 dynamical system (one realisation of Δω, shared). Every ``renorm_every`` periods the
 separation ``d = |y − x|`` (Euclidean over all 14 states) is measured, ``log(d / d0)`` is
@@ -37,88 +38,128 @@ DEFAULT_TRANSIENT = 500
 #: Default initial separation (states are O(1): displacements over the half backlash).
 DEFAULT_D0 = 1e-8
 
-_rk4_period = dyn.rk4_period
+_TWINS = dyn.LANES // 2  # Benettin runs per SIMD block: lane 2q is x, lane 2q + 1 is y
 
 
 @njit(cache=True)
-def _benettin_core(x, omegas, coefs, tab, n_steps, n_transient, d0, renorm_every, points, hist):
-    """Advance ``x`` in place over ``omegas``; return (Σ log(d/d0), τ, renormalisations).
+def _benettin_block(X0, omegas, coefs, tab, n_steps, n_transient, d0, renorm_every, points,
+                    hist, j0, j1, res):
+    """Benettin runs j0..j1-1 (at most ``_TWINS``) in one SIMD block of the kernel.
 
-    The first ``n_transient`` periods move ``x`` alone. Then ``y = x + d0 e`` with
-    ``e = (1, .., 1)/√14`` follows. ``coefs`` is (1, NC), or (P, NC) with one row per
-    period (for a per-period Δξ). The last ``points.shape[0]`` Poincaré points of ``x``
-    are written into ``points``; ``hist[m]`` receives the running estimate λ_m.
+    Run j's reference ``x`` and neighbour ``y`` are lanes 2q and 2q + 1 of one work
+    vector (`dyn.block_period_nb`), so the twins and up to ``_TWINS`` runs advance in
+    lockstep, each lane bit-identical to ``dyn.rk4_period``. The first ``n_transient``
+    periods move ``x`` (``y`` follows as an unused copy). Then ``y = x + d0 e`` with
+    ``e = (1, .., 1)/√14``. ``coefs`` is (B, 1, NC), or (B, P, NC) with one row per
+    period (for a per-period Δξ). ``X0[j]`` ends as x's final state; the last
+    ``points.shape[1]`` Poincaré points of x go to ``points[j]``; ``hist[j, m]``
+    receives the running estimate λ_m; ``res[j] = (Σ log(d/d0), τ, renormalisations)``.
     """
-    n_total = omegas.shape[0]
-    n_rec = points.shape[0]
-    per_period = coefs.shape[0] > 1
-    k1 = np.empty(NSTATE)
-    k2 = np.empty(NSTATE)
-    k3 = np.empty(NSTATE)
-    k4 = np.empty(NSTATE)
-    tmp = np.empty(NSTATE)
+    n_total = omegas.shape[1]
+    n_rec = points.shape[1]
+    per_period = coefs.shape[1] > 1
+    n_live = j1 - j0
+    w = np.empty(dyn.W_SIZE)
+    x = np.empty(NSTATE)
     y = np.empty(NSTATE)
-    for k in range(n_transient):
-        row = k if per_period else 0
-        _rk4_period(x, coefs[row], tab, omegas[k], n_steps, k1, k2, k3, k4, tmp)
-        if n_total - k <= n_rec:
-            points[n_rec - (n_total - k)] = x
+    for q in range(_TWINS):
+        j = j0 + q if q < n_live else j0
+        dyn.set_lane_state_nb(w, 2 * q, X0[j])
+        dyn.set_lane_state_nb(w, 2 * q + 1, X0[j])
     e = d0 / math.sqrt(NSTATE)
-    for i in range(NSTATE):
-        y[i] = x[i] + e
-    sum_log = 0.0
-    tau = 0.0
-    m = 0
+    sum_log = np.zeros(_TWINS)
+    tau = np.zeros(_TWINS)
+    m = np.zeros(_TWINS, dtype=np.int64)
     since = 0
-    for k in range(n_transient, n_total):
-        row = k if per_period else 0
-        om = omegas[k]
-        _rk4_period(x, coefs[row], tab, om, n_steps, k1, k2, k3, k4, tmp)
-        _rk4_period(y, coefs[row], tab, om, n_steps, k1, k2, k3, k4, tmp)
-        tau += 2.0 * math.pi / om
-        if n_total - k <= n_rec:
-            points[n_rec - (n_total - k)] = x
-        since += 1
-        if since == renorm_every or k == n_total - 1:
-            since = 0
+    for k in range(n_total):
+        for q in range(_TWINS):
+            j = j0 + q if q < n_live else j0
+            if k == 0 or per_period:
+                dyn.set_lane_coefs_nb(w, 2 * q, coefs[j, k if per_period else 0])
+                dyn.set_lane_coefs_nb(w, 2 * q + 1, coefs[j, k if per_period else 0])
+            dyn.set_lane_period_nb(w, 2 * q, omegas[j, k], n_steps)
+            dyn.set_lane_period_nb(w, 2 * q + 1, omegas[j, k], n_steps)
+            if k == n_transient:
+                dyn.get_lane_state_nb(w, 2 * q, x)
+                for i in range(NSTATE):
+                    y[i] = x[i] + e
+                dyn.set_lane_state_nb(w, 2 * q + 1, y)
+        dyn.block_period_nb(w, tab, n_steps)
+        if k >= n_transient:
+            since += 1
+        renorm = k >= n_transient and (since == renorm_every or k == n_total - 1)
+        for q in range(n_live):
+            j = j0 + q
+            dyn.get_lane_state_nb(w, 2 * q, x)
+            if n_total - k <= n_rec:
+                points[j, n_rec - (n_total - k)] = x
+            if k < n_transient:
+                continue
+            tau[q] += 2.0 * math.pi / omegas[j, k]
+            if not renorm:
+                continue
+            dyn.get_lane_state_nb(w, 2 * q + 1, y)
             d2 = 0.0
             for i in range(NSTATE):
                 diff = y[i] - x[i]
                 d2 += diff * diff
             d = math.sqrt(d2)
             if d > 0.0 and math.isfinite(d):
-                sum_log += math.log(d / d0)
+                sum_log[q] += math.log(d / d0)
                 s = d0 / d
                 for i in range(NSTATE):
                     y[i] = x[i] + (y[i] - x[i]) * s
             else:
                 # Both trajectories coincide to the last bit (or blew up): restart the
                 # neighbour; count the period at the machine-precision floor.
-                sum_log += math.log(2.2e-16 / d0)
+                sum_log[q] += math.log(2.2e-16 / d0)
                 for i in range(NSTATE):
                     y[i] = x[i] + e
-            if m < hist.shape[0]:
-                hist[m] = sum_log / tau
-            m += 1
-    return sum_log, tau, m
+            dyn.set_lane_state_nb(w, 2 * q + 1, y)
+            if m[q] < hist.shape[1]:
+                hist[j, m[q]] = sum_log[q] / tau[q]
+            m[q] += 1
+        if renorm:
+            since = 0
+    for q in range(n_live):
+        dyn.get_lane_state_nb(w, 2 * q, X0[j0 + q])
+        res[j0 + q, 0] = sum_log[q]
+        res[j0 + q, 1] = tau[q]
+        res[j0 + q, 2] = m[q]
+
+
+@njit(cache=True)
+def _benettin_core(x, omegas, coefs, tab, n_steps, n_transient, d0, renorm_every, points, hist):
+    """One Benettin run (`_benettin_block` with one run); return (Σ log(d/d0), τ, m).
+
+    ``x`` (14,) is advanced in place; ``coefs`` is (1, NC) or (P, NC); ``points``
+    (R, 14) and ``hist`` (H,) as in `_benettin_block`.
+    """
+    res = np.empty((1, 3))
+    _benettin_block(x[np.newaxis, :], omegas[np.newaxis, :], coefs[np.newaxis, :, :], tab,
+                    n_steps, n_transient, d0, renorm_every, points[np.newaxis, :, :],
+                    hist[np.newaxis, :], 0, 1, res)
+    return res[0, 0], res[0, 1], int(res[0, 2])
 
 
 @njit(cache=True, parallel=True)
 def _benettin_batch(X0, omegas, coef, tab, n_steps, n_transient, d0, renorm_every, points, hist):
-    """Run :func:`_benettin_core` for every row of X0/omegas in parallel (prange).
+    """Run the Benettin method for every row of X0/omegas, ``_TWINS`` rows per SIMD block.
 
     ``X0`` (B, 14) is updated in place; ``coef`` is (B, NC); ``points`` (B, R, 14);
-    ``hist`` (B, H). Returns the exponents (B,).
+    ``hist`` (B, H). The blocks run in parallel (prange). Returns the exponents (B,).
     """
     nb = X0.shape[0]
+    res = np.empty((nb, 3))
+    coefs = coef[:, np.newaxis, :]
+    n_blocks = (nb + _TWINS - 1) // _TWINS
+    for b in prange(n_blocks):
+        j0 = b * _TWINS
+        _benettin_block(X0, omegas, coefs, tab, n_steps, n_transient, d0, renorm_every,
+                        points, hist, j0, min(nb, j0 + _TWINS), res)
     out = np.empty(nb)
-    for b in prange(nb):
-        coefs = coef[b : b + 1]
-        s, tau, m = _benettin_core(
-            X0[b], omegas[b], coefs, tab, n_steps, n_transient, d0, renorm_every,
-            points[b], hist[b],
-        )
-        out[b] = s / tau if tau > 0.0 else np.nan
+    for b in range(nb):
+        out[b] = res[b, 0] / res[b, 1] if res[b, 1] > 0.0 else np.nan
     return out
 
 
