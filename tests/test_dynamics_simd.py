@@ -5,6 +5,8 @@ that lane's own state, coefficients and mesh frequencies. Equality is exact
 (``np.array_equal`` with NaN positions compared), never a tolerance.
 """
 
+import math
+
 import numba
 import numpy as np
 import pytest
@@ -145,3 +147,32 @@ def test_lane_loop_is_vectorised_and_nothing_is_fused():
     scalar(np.zeros(14), np.ones(1), ModelParams().pack(), tab, 8, np.empty((1, 14)), 0)
     asm = scalar.inspect_asm(scalar.signatures[0])
     assert asm.count("vmulsd") >= 100 and "vfmadd" not in asm
+
+
+def test_lyapunov_twins_in_lanes_match_a_scalar_benettin_run():
+    # Benettin's method written out with the scalar kernel, one period at a time, against
+    # the sweep (twins and 2 runs per SIMD block, an odd count of runs): equal exponents.
+    from gear_env.analysis.lyapunov import lyapunov_sweep
+
+    p, n, transient, periods, d0 = ModelParams(), 16, 5, 12, 1e-8
+    grid = [0.55, 1.07, 1.2]
+    lam, _ = lyapunov_sweep(p, grid, variance=0.00522, seed=4, transient=transient,
+                            n_periods=periods, steps_per_period=n, d0=d0)
+    tab, c = dyn.mesh_tables(p, n), p.pack()
+    e = d0 / np.sqrt(dyn.N_STATE)
+    for w, got in zip(grid, lam, strict=True):
+        om = mesh_frequencies(w, 0.00522, transient + periods, np.random.default_rng(4))
+        x, one = np.zeros(dyn.N_STATE), np.empty((1, dyn.N_STATE))
+        dyn.advance(x, om[:transient], c, tab, n, np.empty((transient, dyn.N_STATE)))
+        y, s, tau = x + e, 0.0, 0.0
+        for k in range(transient, transient + periods):
+            dyn.advance(x, om[k : k + 1], c, tab, n, one)
+            dyn.advance(y, om[k : k + 1], c, tab, n, one)
+            tau += 2.0 * math.pi / om[k]
+            d2 = 0.0
+            for i in range(dyn.N_STATE):  # the kernel's summation order
+                d2 += (y[i] - x[i]) * (y[i] - x[i])
+            d = math.sqrt(d2)
+            s += math.log(d / d0)
+            y = x + (y - x) * (d0 / d)
+        assert got == s / tau
