@@ -208,7 +208,8 @@ def bifurcation(
     up = down = None
     bar = _bar(progress, grid.shape[0], f"bifurcation {parameter}")
     # Blocks of values, so the progress bar moves; the state is carried across blocks.
-    block = max(1, min(grid.shape[0], 25))
+    # A multiple of the kernel's SIMD width, so fresh starts fill every lane.
+    block = max(1, min(grid.shape[0], 6 * dyn.LANES))
     if fresh:
         up = np.empty((grid.shape[0], n_points, 14))
         for s in range(0, grid.shape[0], block):
