@@ -58,17 +58,18 @@ FLOPS_STEP = 4 * FLOPS_RHS + 3 * 2 * 14 + 6 * 14
 
 # A dependent chain of integer multiplies, 3 cycles each on every x86-64 core since
 # Nehalem and Zen (Agner Fog's instruction tables; an add chain is no use: recent Intel
-# cores fold immediate adds at rename): its rate is the core's clock under load.
+# cores fold immediate adds at rename), timed in thread CPU time so that time spent
+# descheduled on a shared machine does not count: its rate is the core's clock.
 CLOCK_PROBE = r"""
 #include <stdio.h>
 #include <time.h>
 int main(void) {
   struct timespec a, b; long x = 3, n = 100000000;
-  clock_gettime(CLOCK_MONOTONIC, &a);
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &a);
   for (long i = 0; i < n; i += 8)
     __asm__ volatile("imul $3,%0\n\timul $3,%0\n\timul $3,%0\n\timul $3,%0\n\t"
                      "imul $3,%0\n\timul $3,%0\n\timul $3,%0\n\timul $3,%0" : "+r"(x));
-  clock_gettime(CLOCK_MONOTONIC, &b);
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &b);
   printf("%f\n", 3.0 * n / ((b.tv_sec - a.tv_sec) + 1e-9 * (b.tv_nsec - a.tv_nsec)) / 1e9);
   return x == 0;
 }
@@ -233,7 +234,8 @@ def part1(args) -> None:
           f"× {width} doubles ({'AVX-512' if width == 8 else 'AVX2'}) × {fma} (FMA) × {units} FMA units "
           f"(assumed: Skylake-SP and later server cores have 2) -> {gflops / peak:.1%} of peak "
           f"(as written), {compiled * N_BATCH / us['batch1'] / 1e3 / peak:.1%} (as compiled)")
-    print(f"ceiling without contraction on 4-lane ymm (2 add/mul ports): {ceiling:.1f} GFLOP/s -> "
+    print(f"ceiling for this kernel's arithmetic (no contraction, 4-lane ymm, {units} add/mul ports "
+          f"assumed): {ceiling:.1f} GFLOP/s -> "
           f"{compiled * N_BATCH / us['batch1'] / 1e3 / ceiling:.1%} of it as compiled")
     print(f"cache load / first call before timing: {warm:.1f} s (not in the figures)")
 
