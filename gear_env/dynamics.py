@@ -5,7 +5,7 @@ benchmarks' reference solvers) calls the functions in this module. The equations
 those of ``MODEL.md``, in nondimensional time τ = ω_n t, with the state
 ``x = (X1, X1', Y1, Y1', Z1, Z1', X2, X2', Y2, Y2', Z2, Z2', x_n, x_n')``:
 
-    f(x)  = backlash: x − b (x > b), 0 (|x| ≤ b), x + b (x < −b)
+    f(x)  = backlash: x − b (x > b), 0 (|x| ≤ b), x + b (x < −b), i.e. x − clamp(x, −b, b)
     M_i   = 2 ξ_i2 x14 + k_i2 κ(θ) f(x13)                    i = 1..7
     x2'   = −2ξ11 x2  − k11 x1  − μ λ(θ) M_1
     x4'   = −2ξ21 x4  − k21 x3  − M_2
@@ -21,7 +21,10 @@ period k (θ from 2πk to 2π(k+1)).
 Why tables are exact: classical RK4 with N steps per period (h = 2π/(Ω_k N)) only
 evaluates the right-hand side at the phases θ = π m / N, m = 0..2N, whatever Ω_k is.
 `mesh_tables` evaluates λ, Λ, κ and cos(θ + φ) there exactly (``gear_env.geometry``),
-so the kernel never interpolates.
+so the kernel never interpolates. The same fact lets a batch advance in lockstep: every
+trajectory reads the same table row at the same stage, so `period_map_batch` runs
+`LANES` trajectories per SIMD register (see "The SIMD block" below), each lane
+bit-identical to the scalar loop.
 """
 
 from __future__ import annotations
@@ -541,7 +544,7 @@ def period_map_batch(
     *,
     record: int | None = None,
 ) -> np.ndarray:
-    """Iterate B independent trajectories in one call (numba ``prange`` over the batch).
+    """Iterate B independent trajectories in one call: SIMD blocks of `LANES`, in parallel.
 
     Args:
         x0: (B, 14) initial states.
@@ -554,7 +557,7 @@ def period_map_batch(
 
     Returns:
         (B, record, 14) Poincaré points. Row j is bit-identical to ``period_map`` on
-        trajectory j.
+        trajectory j, whatever the other rows hold (a diverging row included).
     """
     n = _steps(steps_per_period)
     xs = _state("x0", x0, batch=True)
