@@ -162,8 +162,12 @@ def oracle_mean_length(g: OracleGeometry, n_phase=400, n=20_000):
 # in dynamics.py; a cached copy would hide a change there.
 @njit(cache=False)
 def _kernel_rhs(x, c, lam, big_lam, kappa, cos_te, omega2):
+    # The kernel's one RHS (dynamics._rhs_s) on a (NC,) coefficient row: base 0, stride 1.
+    s = (x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12], x[13])
+    d = dyn._rhs_s(s, c, 0, 1, lam, big_lam, kappa, cos_te, omega2)
     out = np.empty(14)
-    dyn._rhs(x, c, lam, big_lam, kappa, cos_te, omega2, out)
+    for i in range(14):
+        out[i] = d[i]
     return out
 
 
