@@ -1,6 +1,7 @@
 """gear_env: nonlinear helical-gear dynamics, chaos analysis and a Gymnasium benchmark.
 
-Importing the package registers ``gear_env/HelicalGear-v0`` with Gymnasium.
+Importing the package registers ``gear_env/HelicalGear-v0`` and the task suite
+(:mod:`gear_env.suite`) with Gymnasium.
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
 
 from gymnasium.envs.registration import register, registry  # noqa: E402
 
+from gear_env._validate import DivergenceError  # noqa: E402
 from gear_env.params import GearGeometry, ModelParams  # noqa: E402
 
-__all__ = ["GearGeometry", "ModelParams", "__version__"]
+__all__ = ["DivergenceError", "GearGeometry", "ModelParams", "__version__"]
 __version__ = "0.1.0"
 
 ENV_ID = "gear_env/HelicalGear-v0"
@@ -35,3 +37,7 @@ if ENV_ID not in registry:
         vector_entry_point="gear_env.envs.vector:HelicalGearVectorEnv",
         max_episode_steps=256,
     )
+
+from gear_env import suite as _suite  # noqa: E402
+
+_suite.register_all()  # the benchmark's task suite: gear_env/<Task>-<split>-v0

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from gear_env import _validate as v
+from gear_env._validate import DivergenceError
 from gear_env.analysis import regime as _regime
 from gear_env.params import ModelParams
 
@@ -141,8 +142,8 @@ def map_chunk(*, params: ModelParams, omegas: list[float], variance: float, seed
               transient: int, n_periods: int, steps_per_period: int) -> dict[str, np.ndarray]:
     """One job: classify every ω of ``omegas`` at one parameter value and one seed.
 
-    A chunk whose integration diverges is redone ω by ω so that only the diverging
-    cells are lost (and marked).
+    A chunk whose integration diverges (``DivergenceError``) is redone ω by ω so that
+    only the diverging cells are lost (and marked); bad input raises as usual.
 
     Returns:
         ``{"lyapunov", "regime", "dispersion", "diverged"}``, each of length ``len(omegas)``.
@@ -155,29 +156,20 @@ def map_chunk(*, params: ModelParams, omegas: list[float], variance: float, seed
     disp = np.full(n, np.nan)
     try:
         rows = list(_regime.classify_sweep(params, omegas, **kw))
-    except (ValueError, ArithmeticError) as exc:
-        if not _diverged(exc):
-            raise  # bad input, not a diverging integration
+    except DivergenceError:
         # The kernel's state left the finite numbers somewhere in the chunk (the sweep
         # refuses the whole batch): classify cell by cell to keep the others.
         rows = []
         for w in omegas:
             try:
                 rows.append(_regime.classify_sweep(params, [w], **kw)[0])
-            except (ValueError, ArithmeticError) as exc:
-                if not _diverged(exc):
-                    raise
+            except DivergenceError:
                 rows.append(None)
     for i, r in enumerate(rows):
         if r is None or not (math.isfinite(r.lyapunov) and math.isfinite(r.dispersion)):
             continue
         lam[i], reg[i], disp[i] = r.lyapunov, REGIME_CODES[r.regime], r.dispersion
     return {"lyapunov": lam, "regime": reg, "dispersion": disp, "diverged": reg == DIVERGED_CODE}
-
-
-def _diverged(exc: Exception) -> bool:
-    """Whether ``exc`` reports a diverging integration (today's ValueError, or a DivergenceError)."""
-    return type(exc).__name__ == "DivergenceError" or "diverge" in str(exc)
 
 
 def _spec_key(params, omegas, param, values, seeds, opts, chunk) -> str:
