@@ -87,6 +87,15 @@ def test_a_killed_map_resumes_from_its_chunks(tmp_path, monkeypatch):
         assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f"), name
 
 
+def test_bad_output_paths_fail_before_any_work(tmp_path, capsys):
+    assert main(["map", *SMALL, "--data", str(tmp_path / "m.txt")]) == 2
+    assert "`--data` must end in .npz" in capsys.readouterr().err
+    assert main(["map", *SMALL, "--data", str(tmp_path / "m.npz"),
+                 "--out", str(tmp_path / "no" / "m.png")]) == 2
+    assert "`--out` must be in an existing directory" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
 def test_paper_variances_are_the_model_levels():
     assert cm_mod.PAPER_VARIANCES == (0.000522, 0.00522, 0.0522)
 

@@ -365,7 +365,7 @@ def _linspace(lo_name, lo, hi_name, hi, num_name, num, *, positive: bool) -> np.
 
 
 def _map_command(args) -> int:
-    from gear_env.cli import model_from_args
+    from gear_env.cli import model_from_args, output_path
 
     omegas = _linspace("--omega-min", args.omega_min, "--omega-max", args.omega_max,
                        "--num-omega", args.num_omega, positive=True)
@@ -393,7 +393,9 @@ def _map_command(args) -> int:
     check_backend(args.backend, args.address, name="--backend")
     if args.address is not None and args.backend != "ray":
         raise ValueError(f"`--address` = {args.address!r} needs `--backend ray`.")
-    data = Path(args.data)
+    data = output_path("--data", args.data, (".npz",))  # checked before any work
+    if args.out is not None:
+        output_path("--out", args.out, (".png", ".pdf", ".svg"))
     t0 = time.perf_counter()
     res = chaos_map(model_from_args(args), omegas, param, values, seeds=seeds, seed=seed,
                     variance=v.nonnegative("--variance", args.variance),
