@@ -158,6 +158,33 @@ def default_tasks(episodes: int = DEFAULT_EPISODES, eval_seed: int = HELD_OUT_SE
     return tasks
 
 
+def suite_tasks(episodes: int = DEFAULT_EPISODES) -> list[Task]:
+    """The registered suite (``gear_env.suite``) as tasks: one per (task, test split).
+
+    Each task trains on the suite task's train id and tests on one of its test ids, from
+    that split's ``eval_seed``; the registered defaults *are* the configuration, so
+    both kwargs are empty. Until the suite publishes a ``normalized_score``, runs are
+    scored by :func:`reference_score` (replace ``normalize`` to use the suite's).
+    """
+    from gear_env import suite
+
+    tasks = []
+    for name in suite.TASKS:
+        splits = suite.splits_of(name)
+        train = next(s for s in splits if s.split == "train")
+        for test in (s for s in splits if s.split != "train"):
+            mode = test.kwargs.get("control", "frequency")
+            ctl = ("no-control", "random", "static-detuning", "delayed-feedback")
+            if mode == "damping":
+                ctl = (*ctl, "max-damping")
+            tasks.append(Task(f"{name}-{test.split}", train.id, {}, test.id, {},
+                              eval_seed=test.eval_seed, episodes=episodes,
+                              normalize=reference_score(episodes=episodes),
+                              controller_options={"delayed-feedback": dict(DELAYED_FEEDBACK[mode])},
+                              controllers=ctl))
+    return tasks
+
+
 def default_budget(algo: str, env_id: str = DEFAULT_ENV_ID) -> int:
     """``n_timesteps`` of ``agents/hyperparams/<algo>.yml`` for ``env_id``."""
     from agents.training import load_hyperparams
@@ -619,6 +646,8 @@ def build_parser():
     )
     p.add_argument("--out", required=True, help="results directory (e.g. docs/results)")
     p.add_argument("--runs", default="runs/benchmark", help="trained models (git-ignored)")
+    p.add_argument("--suite", action="store_true",
+                   help="the registered task suite (gear_env.suite) instead of today's env configurations")
     p.add_argument("--tasks", default=None,
                    help="comma-separated task names or substrings (default: all; see --list-tasks)")
     p.add_argument("--agents", default=",".join((*ALGOS, *CLASSICAL)),
@@ -661,7 +690,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         episodes = v.integer_at_least("--episodes", args.episodes, 1)
-        tasks = select_tasks(default_tasks(episodes=episodes), args.tasks)
+        from gear_env.cli import output_dir
+
+        output_dir("--out", args.out)
+        every = suite_tasks(episodes) if args.suite else default_tasks(episodes=episodes)
+        tasks = select_tasks(every, args.tasks)
         if args.list_tasks:
             print("\n".join(t.name for t in tasks))
             return 0

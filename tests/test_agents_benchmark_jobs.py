@@ -64,6 +64,20 @@ def test_a_suite_plugs_in_its_own_tasks_and_normaliser(tmp_path):
     assert set(res["aggregate"]) == {"no-control", "static-detuning"}
 
 
+def test_the_registered_suite_is_a_task_list(tmp_path):
+    tasks = bm.suite_tasks(episodes=1)
+    names = [t.name for t in tasks]
+    assert "Fixed-test" in names and "Windows-test-extrapolated" in names
+    fixed = next(t for t in tasks if t.name == "Fixed-test")
+    assert fixed.train_env_id.endswith("Fixed-train-v0") and fixed.test_env_id.endswith("Fixed-test-v0")
+    from gear_env import suite
+
+    assert fixed.eval_seed == suite.TEST_SEED
+    assert "max-damping" in next(t for t in tasks if t.name == "Damping-test").controllers
+    res = bm.run_benchmark(tmp_path, tasks=[fixed], agents=["no-control"], seeds=1, workers=1, reps=100)
+    assert res["jobs"][0]["metrics"]["seed"] == suite.TEST_SEED
+
+
 def test_a_killed_benchmark_resumes_to_the_same_results(tmp_path):
     ref = _cli("--out", str(tmp_path / "ref"), "--runs", str(tmp_path / "runs"), "--workers", "1",
                *CLASSICAL_ONLY)
