@@ -665,6 +665,8 @@ def build_parser():
     p.add_argument("--max-jobs", type=int, default=None, help="run at most this many missing jobs")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default 2000)")
     p.add_argument("--list-tasks", action="store_true", help="print the task names and exit")
+    p.add_argument("--render-only", action="store_true",
+                   help="rewrite OUT/RESULTS.md and its figures from OUT/results.json, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -688,6 +690,17 @@ def select_tasks(tasks: Sequence[Task], spec: str | None) -> list[Task]:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m agents.benchmark``."""
     args = build_parser().parse_args(argv)
+    if args.render_only:
+        src = Path(args.out) / "results.json"
+        if not src.is_file():
+            print(f"agents.benchmark: error: `--render-only` needs {src}, found none.", file=sys.stderr)
+            return 2
+        results = json.loads(src.read_text())
+        timing_file = Path(args.out) / "timing.json"
+        timing = json.loads(timing_file.read_text()) if timing_file.is_file() else None
+        write_figures(Path(args.out), results)
+        print(write_results_md(Path(args.out), results, timing))
+        return 0
     try:
         episodes = v.integer_at_least("--episodes", args.episodes, 1)
         from gear_env.cli import output_dir

@@ -111,6 +111,9 @@ def test_a_job_count_limit_stops_and_resume_finishes(tmp_path):
     assert (tmp_path / "a" / "results.json").read_bytes() == (tmp_path / "b" / "results.json").read_bytes()
     md = (tmp_path / "a" / "RESULTS.md").read_text()
     assert "| static-detuning | 2 |" in md and (tmp_path / "a" / "aggregate.png").is_file()
+    (tmp_path / "a" / "RESULTS.md").unlink()
+    assert bm.main(["--out", str(tmp_path / "a"), "--render-only"]) == 0
+    assert (tmp_path / "a" / "RESULTS.md").read_text() == md
 
 
 @pytest.fixture(scope="module")
