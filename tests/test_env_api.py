@@ -213,16 +213,19 @@ def test_info_keys_at_reset_and_step():
     env = HelicalGearEnv(periods_per_step=3, **FAST)
     _, info = env.reset(seed=0)
     keys = {"omega", "mesh_frequencies", "delta_omega", "delta_xi", "dispersion", "effort",
-            "regime_hint", "period", "omega0", "variance", "diverged"}
-    assert set(info) == keys | {"state"}
+            "lyapunov_rate", "period", "omega0", "variance", "diverged", "state"}
+    assert set(info) == keys
     assert info["state"].shape == (14,) and info["mesh_frequencies"].shape == (3,)
+    assert np.all(np.isfinite(info["mesh_frequencies"]))  # issue 11: no NaN padding
     np.testing.assert_array_equal(info["state"], env.state)
     _, reward, _, _, info = env.step(np.array([0.5]))
-    assert set(info) == keys
+    assert set(info) == keys  # issue 11: the same keys on every step and at reset
+    for key, value in info.items():  # numbers, booleans and numeric arrays only
+        assert isinstance(value, (int, float, bool, np.ndarray)), key
     assert info["omega"] == info["mesh_frequencies"][-1]
     assert info["effort"] == 0.25 and info["delta_xi"] == 0.0
     assert reward == -info["dispersion"] - 0.01 * 0.25
-    assert isinstance(info["regime_hint"], str)
+    assert isinstance(info["period"], int)
 
 
 def test_damping_action_maps_to_added_damping():

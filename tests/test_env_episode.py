@@ -123,7 +123,7 @@ def test_reward_is_minus_analysis_dispersion_minus_effort():
 
 
 @pytest.mark.parametrize(("omega0", "variance"), [(0.85, 0.0), (0.9, 0.000522), (1.2, 0.00522)])
-def test_regime_hint_is_analysis_best_period(omega0, variance):
+def test_period_is_analysis_best_period(omega0, variance):
     env = HelicalGearEnv(omega0=omega0, variance=variance, warmup_periods=100)
     env.reset(seed=3)
     pts = []
@@ -136,7 +136,6 @@ def test_regime_hint_is_analysis_best_period(omega0, variance):
             assert info["dispersion"] == d
             p = best_period(window, tol=cm.HINT_TOL, rel_tol=cm.HINT_REL_TOL) if d <= cm.HINT_TOL else None
             assert info["period"] == (p or 0)
-            assert info["regime_hint"] == (f"period-{p}" if p else "aperiodic")
 
 
 def test_periodic_operating_point_reads_periodic():
@@ -144,12 +143,13 @@ def test_periodic_operating_point_reads_periodic():
     env = HelicalGearEnv(omega0=0.85, variance=0.0, warmup_periods=300)
     _, info = env.reset(seed=0)
     assert info["dispersion"] < 1e-6
-    assert info["regime_hint"] == "period-1" and info["period"] == 1
+    assert info["period"] == 1
 
 
 def test_divergence_terminates_with_finite_observation():
-    # Ω_k down to ~0.01 with 8 RK4 steps per period: h Ω_n > 2.8, RK4 is unstable.
-    env = HelicalGearEnv(omega0=0.2, variance=0.0522, steps_per_period=8, warmup_periods=0,
+    # Ω_k pushed by Δω below 0.40 with 8 RK4 steps per period: h Ω_n > 2.8, RK4 is
+    # unstable (ω0 = 0.42 itself is accepted: _common.omega_min(8) = 0.40).
+    env = HelicalGearEnv(omega0=0.42, variance=0.0522, steps_per_period=8, warmup_periods=1,
                          effort_weight=0.5)
     env.reset(seed=0)
     for _ in range(50):
@@ -163,7 +163,7 @@ def test_divergence_terminates_with_finite_observation():
 
 
 def test_divergence_during_warmup_is_reported_at_reset():
-    env = HelicalGearEnv(omega0=0.2, variance=0.0522, steps_per_period=8, warmup_periods=100)
+    env = HelicalGearEnv(omega0=0.42, variance=0.0522, steps_per_period=8, warmup_periods=100)
     obs, info = env.reset(seed=0)
     assert info["diverged"] and env.observation_space.contains(obs)
     _, _, terminated, _, info = env.step(np.zeros(1))

@@ -9,6 +9,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import gear_env
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
+from gear_env.envs import _common as cm
 from gear_env.envs.sb3 import GearSB3VecEnv, make_sb3_vec_env
 
 # Short episodes so that autoresets happen within the test; several periods per step
@@ -90,30 +91,27 @@ def test_vector_env_i_equals_single_env_with_seed_s_plus_i():
 
 
 def test_vector_step_is_one_fused_parallel_call(monkeypatch):
-    # One step of N envs is one call of the parallel (prange) _step_batch, which runs the
-    # kernel's per-env map dyn.advance_nb; never N Python-level kernel calls.
-    import inspect
-
-    from gear_env.envs import vector
-
-    run_index = list(inspect.signature(vector._step_batch.py_func).parameters).index("run")
+    # One step of N envs is one call of the parallel (prange) step core, which runs the
+    # kernel's per-env map dyn.advance_nb; never N Python-level kernel calls. The single
+    # env runs the same per-env function through the serial loop.
     calls = []
-    real = vector._step_batch
+    real = cm.step_parallel
 
-    def counting(*args):
-        calls.append(int(args[run_index].sum()))  # sub-envs stepped in this call
-        return real(*args)
+    def counting(run, *args):
+        calls.append(int(run.sum()))  # sub-envs stepped in this call
+        return real(run, *args)
 
     def no_batch(*args):
-        pytest.fail("step called dyn.advance_batch; the kernel runs inside _step_batch")
+        pytest.fail("step called dyn.advance_batch; the kernel runs inside the step core")
 
-    monkeypatch.setattr(vector, "_step_batch", counting)
+    monkeypatch.setattr(cm, "step_parallel", counting)
     native = HelicalGearVectorEnv(8, warmup_periods=5)
     native.reset(seed=0)
-    monkeypatch.setattr(vector.dyn, "advance_batch", no_batch)
+    monkeypatch.setattr(cm.dyn, "advance_batch", no_batch)
     native.step(np.zeros((8, 1)))
     assert calls == [8]
     assert real.targetoptions["parallel"]
+    assert not cm.step_serial.targetoptions.get("parallel", False)
 
 
 def test_vector_reset_options_per_env_and_reset_mask():
@@ -138,7 +136,7 @@ def test_vector_bad_actions_and_arguments():
     with pytest.raises(ValueError, match="finite"):
         native.step(np.array([[0.0], [np.nan]]))
     np.testing.assert_array_equal(native.state, before)
-    assert native._t.tolist() == [0, 0]  # the failed step did not count
+    assert native.get_state().t.tolist() == [0, 0]  # the failed step did not count
     with pytest.raises(ValueError, match=r"shape \(2, 1\)"):
         native.step(np.zeros((3, 1)))
     with pytest.raises(ValueError, match="num_envs"):
@@ -150,8 +148,10 @@ def test_vector_bad_actions_and_arguments():
 
 
 def test_vector_divergence_terminates_and_autoresets():
-    native = HelicalGearVectorEnv(2, omega0=0.2, variance=0.0522, steps_per_period=8,
-                                  warmup_periods=0)
+    # ω0 = 0.42 is accepted at N = 8 (>= 0.40), but Δω draws push Ω_k below the RK4
+    # stability bound within the step's 20 periods.
+    native = HelicalGearVectorEnv(2, omega0=0.42, variance=0.0522, steps_per_period=8,
+                                  periods_per_step=20, warmup_periods=20)
     native.reset(seed=0)
     obs, rew, term, trunc, info = native.step(np.zeros((2, 1)))
     assert term.all() and info["diverged"].all() and np.isfinite(obs).all()

@@ -14,11 +14,13 @@ No physics is here: the mesh periods are advanced by :mod:`gear_env.dynamics` on
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
@@ -53,8 +55,8 @@ D_MAX = 1.0
 # Divergence: MODEL.md states are O(1) (half-backlash units); 1e3 means the RK4 map blew
 # up (e.g. steps_per_period too small for a very low Ω_k), issue 4.
 DIVERGENCE_LIMIT = 1e3
-# info["regime_hint"] reads "period-p" only where D <= HINT_TOL (and then p is
-# best_period's, with this tolerance). The analysis default (2e-3) is for noise-free
+# info["period"] is p > 0 only where D <= HINT_TOL (and then p is best_period's, with
+# this tolerance). The analysis default (2e-3) is for noise-free
 # orbits; at the default variance 0.00522 noisy period-1 orbits gave D = 0.05 - 0.09 and
 # the non-periodic points 0.11 - 0.28 (omega 0.46 - 1.6, step 0.02, measured here).
 HINT_TOL = 0.1
@@ -62,6 +64,27 @@ HINT_TOL = 0.1
 HINT_REL_TOL = 1.5
 # Grid step of gear_env.analysis.regime.chaotic_windows (its default, used here).
 WINDOW_STEP = 0.01
+MAX_PERIOD = DEFAULT_MAX_PERIOD  # the analysis' default: periods up to 16 read as periodic
+FLOOR = DEFAULT_FLOOR  # the analysis' default noise floor η = 0.05
+# Bounds of the operating values, refused at construction outside them (issue 14).
+# RK4 is stable for |h λ| <= 2 sqrt(2) on the imaginary axis; the fastest mode of the
+# linearised model in contact (MODEL.md defaults, mu 0.01) has |λ| = 1.44 (eigenvalues
+# of the finite-difference Jacobian of dynamics.make_rhs at x13 = 2), and h = 2π/(Ω N).
+# Hence Ω >= 2π 1.44 / (2 sqrt2 N): 0.40 at N = 8 (measured: ω0 = 0.3 diverges in the
+# warm-up of 3 of 3 seeds at N = 8, ω0 = 0.4 in none), 0.025 at N = 128.
+FASTEST_MODE = 1.44
+# The observation of ω0 is (ω0 - 1) / 1 on [-1, 1], so ω0 <= 2 keeps it one-to-one.
+OMEGA0_MAX = 2.0
+# Measured at N = 128, ω0 = 1.2, full action, 3 seeds x 100 steps: no divergence up to
+# mu = 5, max_damping = 20 and variance = 1 (the paper's largest level is 0.0522);
+# beyond these the model is not known to be integrable, so they are the bounds.
+MU_MAX = 5.0
+MAX_DAMPING_MAX = 20.0
+VARIANCE_MAX = 1.0
+# Sizes: periods_per_step and warmup_periods bound the (P, 14) point buffers (1e5
+# periods: 11 MB), steps_per_period the (2N + 1, 4) mesh tables.
+MAX_PERIODS = 100_000
+MAX_STEPS_PER_PERIOD = 65_536
 # Normal draws fetched from the generator at a time for the Δω stream.
 NOISE_BLOCK = 512
 
@@ -97,14 +120,29 @@ def _pair(name: str, value: Any) -> tuple[float, float]:
     return (v.positive(f"{name}[0]", items[0]), v.positive(f"{name}[1]", items[1]))
 
 
+def omega_min(steps_per_period: int) -> float:
+    """Smallest ω0 whose RK4 map is stable at ``steps_per_period`` (see FASTEST_MODE)."""
+    return 2.0 * np.pi * FASTEST_MODE / (2.0 * np.sqrt(2.0) * steps_per_period)
+
+
+def _omega_in_range(name: str, value: float, n_steps: int) -> None:
+    lo = omega_min(n_steps)
+    if not lo <= value <= OMEGA0_MAX:
+        raise ValueError(
+            f"`{name}` must lie in [{lo:.3g}, {OMEGA0_MAX}] (RK4 stability at "
+            f"steps_per_period={n_steps}, and the observed ω0 range), got {value!r}."
+        )
+
+
 def _variances(value: Any) -> tuple[float, ...]:
     """Parse a variance or a non-empty list of variances to sample from."""
     if isinstance(value, (tuple, list, np.ndarray)):
         items = list(value)
         if not items:
             raise ValueError(f"`variance` must be a number >= 0 or a non-empty list, got {value!r}.")
-        return tuple(v.nonnegative(f"variance[{i}]", x) for i, x in enumerate(items))
-    return (v.nonnegative("variance", value),)
+        return tuple(v.in_range(f"variance[{i}]", x, 0.0, VARIANCE_MAX)
+                     for i, x in enumerate(items))
+    return (v.in_range("variance", value, 0.0, VARIANCE_MAX),)
 
 
 @dataclass(frozen=True)
@@ -139,20 +177,39 @@ class EnvConfig:
         omega0 = _number_or_range("omega0", kw["omega0"], allow_name="chaotic")
         run_up = _pair("run_up", kw["run_up"])
         max_detuning = v.in_range("max_detuning", kw["max_detuning"], 0.0, 0.9)
+        n_steps = v.integer_at_least("steps_per_period", kw["steps_per_period"],
+                                     dyn.MIN_STEPS_PER_PERIOD)
+        if n_steps > MAX_STEPS_PER_PERIOD:
+            raise ValueError(f"`steps_per_period` must be at most {MAX_STEPS_PER_PERIOD}, "
+                             f"got {n_steps!r}.")
+        p = v.integer_at_least("periods_per_step", kw["periods_per_step"], 1)
+        w = v.integer_at_least("warmup_periods", kw["warmup_periods"], 1)
+        for name, val in (("periods_per_step", p), ("warmup_periods", w)):
+            if val > MAX_PERIODS:
+                raise ValueError(f"`{name}` must be at most {MAX_PERIODS}, got {val!r}.")
+        if w < p:
+            # The first observation and info need one step's worth of real periods.
+            raise ValueError(f"`warmup_periods` must be at least periods_per_step ({p}), "
+                             f"got {w!r}.")
+        if isinstance(omega0, tuple):
+            _omega_in_range("omega0[0]", omega0[0], n_steps)
+            _omega_in_range("omega0[1]", omega0[1], n_steps)
+        elif not isinstance(omega0, str):
+            _omega_in_range("omega0", omega0, n_steps)
+        _omega_in_range("run_up[0]", run_up[0], n_steps)
+        _omega_in_range("run_up[1]", run_up[1], n_steps)
         cfg = cls(
             control=control,
             omega0=omega0,
             variance=_variances(kw["variance"]),
-            mu=v.nonnegative("mu", kw["mu"]),
+            mu=v.in_range("mu", kw["mu"], 0.0, MU_MAX),
             stiffness=v.choice("stiffness", kw["stiffness"], STIFFNESS_MODES),
             max_detuning=max_detuning,
-            max_damping=v.nonnegative("max_damping", kw["max_damping"]),
-            periods_per_step=v.integer_at_least("periods_per_step", kw["periods_per_step"], 1),
-            steps_per_period=v.integer_at_least(
-                "steps_per_period", kw["steps_per_period"], dyn.MIN_STEPS_PER_PERIOD
-            ),
+            max_damping=v.in_range("max_damping", kw["max_damping"], 0.0, MAX_DAMPING_MAX),
+            periods_per_step=p,
+            steps_per_period=n_steps,
             history=v.integer_at_least("history", kw["history"], 1),
-            warmup_periods=v.integer_at_least("warmup_periods", kw["warmup_periods"], 0),
+            warmup_periods=w,
             effort_weight=v.nonnegative("effort_weight", kw["effort_weight"]),
             scenario=scenario,
             run_up=run_up,
@@ -263,7 +320,7 @@ def sample_episode(
             f"`options` may hold 'omega0' and 'variance' only, got {sorted(unknown)!r}."
         )
     if "variance" in options:
-        variance = v.nonnegative("options['variance']", options["variance"])
+        variance = v.in_range("options['variance']", options["variance"], 0.0, VARIANCE_MAX)
     elif len(cfg.variance) == 1:
         variance = cfg.variance[0]
     else:
@@ -286,6 +343,10 @@ def sample_episode(
         k = int(rng.choice(len(windows), p=weights / weights.sum()))
         lo, hi = windows[k]
         return (float(rng.uniform(lo, hi)) if hi > lo else lo), variance
+    if "omega0" in options and not isinstance(spec, str):
+        for j, w in enumerate(spec if isinstance(spec, tuple) else (spec,)):
+            _omega_in_range(f"options['omega0']" + (f"[{j}]" if isinstance(spec, tuple) else ""),
+                            w, cfg.steps_per_period)
     if isinstance(spec, tuple):
         return float(rng.uniform(spec[0], spec[1])), variance
     return float(spec), variance
@@ -458,20 +519,462 @@ def _post(
     return d, period, diverged
 
 
+# ----------------------------------------------------------------------------------
+# The step core: one njit function advances sub-env i of a batch of EnvStates
+# ----------------------------------------------------------------------------------
+
+#: ``reward=`` options and the integer the core reads.
+REWARDS = ("dispersion", "lyapunov")
+# The privileged twin-rate shaping (reward="lyapunov"): twin separation d0 (as
+# gear_env.analysis.lyapunov) and the bound of |log(d/d0)| per step, so that a kernel
+# blow-up cannot dominate the return (the values of agents.rewards.LyapunovReward).
+LYAP_D0 = 1e-8
+LYAP_RATE_CLIP = 2.0
+#: Unit direction of the first twin separation (all 14 states alike).
+LYAP_DIR = 1.0 / np.sqrt(dyn.N_STATE)
+#: Columns of ``EnvState.kpi``: elapsed τ, ∫x13, ∫x13², τ with |x13| <= b, τ with
+#: x13 < -b, and max |F_mesh| (see `_kpi_periods`).
+KPI_T, KPI_S1, KPI_S2, KPI_LOSS, KPI_BACK, KPI_PEAK = range(6)
+N_KPI = 6
+
+
+@njit(cache=True)
+def _kpi_periods(x, omegas, c, tab, n_steps, out, kpi):
+    """`dyn.advance_nb` with a KPI accumulator at every RK4 step (same steps, same bits).
+
+    The kernel's per-step building block ``_rk4_steps`` is called one step at a time
+    (as ``dynamics._time_history`` does), so ``x`` and ``out`` equal ``advance_nb``'s
+    bit for bit. After every step (time step h = 2π / (Ω N)) it adds h, h x13, h x13²,
+    h [|x13| <= b] (teeth apart), h [x13 < -b] (back-side contact), and keeps the
+    largest |F| of the mesh force F = k71 κ(θ) f(x13) + 2 (ξ71 + Δξ) x14 (MODEL.md: the
+    elastic and damping force of the mesh in the x14 equation, both taken positive
+    when the drive flanks are compressed).
+    """
+    k1 = np.empty(dyn.N_STATE)
+    k2 = np.empty(dyn.N_STATE)
+    k3 = np.empty(dyn.N_STATE)
+    k4 = np.empty(dyn.N_STATE)
+    tmp = np.empty(dyn.N_STATE)
+    b = c[dyn.C_B]
+    k71 = c[dyn.C_K1 + 6]
+    xi71 = c[dyn.C_XI1 + 6] + c[dyn.C_DXI]
+    for k in range(omegas.shape[0]):
+        om = omegas[k]
+        h = dyn.TWO_PI / (om * n_steps)
+        for s in range(n_steps):
+            dyn._rk4_steps(x, c, tab, om, n_steps, s, s + 1, k1, k2, k3, k4, tmp)
+            q = x[12]
+            if q > b:
+                f = q - b
+            elif q < -b:
+                f = q + b
+                kpi[KPI_BACK] += h
+            else:
+                f = 0.0
+                kpi[KPI_LOSS] += h
+            force = abs(k71 * tab[2 * s + 2, dyn.T_KAPPA] * f + 2.0 * xi71 * x[13])
+            if force > kpi[KPI_PEAK] or force != force:
+                kpi[KPI_PEAK] = force
+            kpi[KPI_T] += h
+            kpi[KPI_S1] += h * q
+            kpi[KPI_S2] += h * q * q
+        for i in range(dyn.N_STATE):
+            out[k, i] = x[i]
+
+
+@njit(cache=True)
+def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta,
+              omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts, win, obs,
+              omega0_n, k_hist, n_win, d_out, period_out, div_out, effort_weight, t, limit,
+              rewards, terminated, truncated, ratios, reward_mode, lyap_weight, y, ypts,
+              rate_out, kpi_on, kpi):
+    """THE env step of sub-env ``i``: every array is a batch, row ``i`` is written only.
+
+    Action → Ω_k and Δξ (`_pre`, if ``do_pre``; status 2 = noise block exhausted, then
+    nothing changed), the kernel over the step's periods (``dyn.advance_nb``, or
+    `_kpi_periods` when ``kpi_on``), the window/dispersion/observation (`_post`), the
+    reward (and the privileged twin of reward="lyapunov") and the episode-end flags.
+    The single env calls it for its batch of one, the vector env from a ``prange``.
+    """
+    if do_pre:
+        st, pos, eff, _, dx = _pre(a_in[i], a[i], mode, omega0[i], max_det, max_damp, sd[i],
+                                   z[i, : zlen[i]], zpos[i], delta[i], omegas[i], coef[i],
+                                   dyn.C_DXI)
+        status[i] = st
+        if st != 0:
+            return
+        zpos[i] = pos
+        effort[i] = eff
+        dxi[i] = dx
+    tab = tabs[tab_index[i]]
+    if kpi_on:
+        _kpi_periods(x[i], omegas[i], coef[i], tab, n_steps, pts[i], kpi[i])
+    else:
+        dyn.advance_nb(x[i], omegas[i], coef[i], tab, n_steps, pts[i], 0)
+    d, p, dv = _post(pts[i], win[i], obs[i], a[i], omega0_n[i], k_hist, n_win, MAX_PERIOD,
+                     FLOOR, HINT_TOL, OBS_CENTER[0], OBS_CENTER[1], OBS_SCALE[0],
+                     OBS_SCALE[1], ratios[i])
+    d_out[i] = d
+    period_out[i] = p
+    div_out[i] = dv
+    r = -d - effort_weight * effort[i]
+    if reward_mode == 1:
+        # agents.rewards.LyapunovReward's shaping, on a twin y = x + d0 e carried in the
+        # state: the local rate log(|y - x| / d0) over the step, then renormalised.
+        dyn.advance_nb(y[i], omegas[i], coef[i], tab, n_steps, ypts[i], 0)
+        s2 = 0.0
+        for j in range(dyn.N_STATE):
+            s2 += (y[i, j] - x[i, j]) ** 2
+        dist = np.sqrt(s2)
+        rate = LYAP_RATE_CLIP
+        if dist > 0.0 and np.isfinite(dist):
+            rate = np.log(dist / LYAP_D0)
+        if not np.isfinite(rate):
+            rate = LYAP_RATE_CLIP
+        rate = min(max(rate, -LYAP_RATE_CLIP), LYAP_RATE_CLIP)
+        rate_out[i] = rate
+        r = r - lyap_weight * rate
+        if dist > 0.0:
+            scale = LYAP_D0 / dist
+            for j in range(dyn.N_STATE):
+                y[i, j] = x[i, j] + (y[i, j] - x[i, j]) * scale
+        else:
+            for j in range(dyn.N_STATE):
+                y[i, j] = x[i, j] + LYAP_D0 * LYAP_DIR
+    rewards[i] = r
+    terminated[i] = dv
+    t_now = t[i]
+    truncated[i] = t_now >= limit
+
+
+@njit(cache=True)
+def step_serial(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
+                delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts,
+                win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out, effort_weight,
+                t, limit, rewards, terminated, truncated, ratios, reward_mode, lyap_weight, y,
+                ypts, rate_out, kpi_on, kpi):
+    """`_step_env` over the sub-envs ``run``, one after another (the single env)."""
+    for i in range(a_in.shape[0]):
+        if run[i]:
+            _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
+                      delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps,
+                      pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
+                      effort_weight, t, limit, rewards, terminated, truncated, ratios,
+                      reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi)
+
+
+@njit(cache=True, parallel=True)
+def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
+                  delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts,
+                  win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
+                  effort_weight, t, limit, rewards, terminated, truncated, ratios,
+                  reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi):
+    """`_step_env` over the sub-envs ``run`` in one parallel region (the vector env).
+
+    Every write goes to row ``i``, so the threads share nothing and each sub-env's
+    numbers are those of `step_serial`, bit for bit.
+    """
+    for i in prange(a_in.shape[0]):
+        if run[i]:
+            _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
+                      delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps,
+                      pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
+                      effort_weight, t, limit, rewards, terminated, truncated, ratios,
+                      reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi)
+
+
+@dataclass
+class EnvState:
+    """Everything that fixes the future of a batch of ``n`` gear episodes (row i = env i).
+
+    The single env holds a batch of one. ``env.unwrapped.get_state()`` returns a deep
+    copy and ``set_state(s)`` installs one (copied again), so a state is a value: two
+    envs set to the same state have bit-identical futures under the same actions.
+
+    Attributes:
+        x: (n, 14) the model states (MODEL.md order, 0-based).
+        win: (n, L, 2) raw (x13, x14) of the last L = max(history, dispersion_window)
+            Poincaré points, oldest first (the observation and the dispersion window).
+        obs: (n, obs_dim) float32 the current observation.
+        a: (n, n_act) the last clipped action.
+        z: (n, Z) the Δω stream read ahead (normals N(0, variance)); ``zlen`` (n,) of
+            them are valid and ``zpos`` (n,) is the next to use.
+        rng: The n generators the stream continues from (and episode sampling).
+        sd: (n,) √variance. ``variance``: (n,) Var(Δω) of the episode.
+        omega0: (n,) ω0 in force; ``omega0_n`` its observed value;
+            ``episode_omega0`` (n,) the sampled ω0 (run-up: the ramp's start).
+        t: (n,) int64 steps since reset.
+        coef: (n, NC) the packed model coefficients of each episode
+            (``ModelParams.pack()``; ``coef[:, C_DXI]`` is the last Δξ). Per-episode
+            model parameters are written here.
+        tab_index: (n,) int64 row of the env's mesh tables (``env.tables``, one per
+            stiffness mode the env may sample) that episode i uses.
+        y: (n, 14) the privileged twin of reward="lyapunov" (x + d0 e after reset).
+        kpi: (n, N_KPI) the physical-KPI sums of the episode's controlled periods
+            (filled only while ``env.record_kpis`` is on; see `_kpi_periods`).
+        d, period, diverged, effort, dxi, rate: (n,) results of the last step.
+        omegas, delta: (n, P) Ω_k and Δω_k of the last step's periods.
+        started: (n,) bool, whether each env has been reset.
+    """
+
+    x: np.ndarray
+    win: np.ndarray
+    obs: np.ndarray
+    a: np.ndarray
+    z: np.ndarray
+    zlen: np.ndarray
+    zpos: np.ndarray
+    rng: list
+    sd: np.ndarray
+    variance: np.ndarray
+    omega0: np.ndarray
+    omega0_n: np.ndarray
+    episode_omega0: np.ndarray
+    t: np.ndarray
+    coef: np.ndarray
+    tab_index: np.ndarray
+    y: np.ndarray
+    kpi: np.ndarray
+    d: np.ndarray
+    period: np.ndarray
+    diverged: np.ndarray
+    effort: np.ndarray
+    dxi: np.ndarray
+    rate: np.ndarray
+    omegas: np.ndarray
+    delta: np.ndarray
+    started: np.ndarray
+
+    @classmethod
+    def empty(cls, cfg: EnvConfig, n: int, coef: np.ndarray) -> EnvState:
+        """A batch of ``n`` envs before their first reset."""
+        p = cfg.periods_per_step
+        return cls(
+            x=np.zeros((n, dyn.N_STATE)), win=np.zeros((n, cfg.buffer_len, 2)),
+            obs=np.zeros((n, cfg.obs_dim), dtype=np.float32),
+            a=np.tile(cfg.neutral_action(), (n, 1)), z=np.zeros((n, 2 * NOISE_BLOCK)),
+            zlen=np.zeros(n, dtype=np.int64), zpos=np.zeros(n, dtype=np.int64),
+            rng=[None] * n, sd=np.zeros(n), variance=np.zeros(n), omega0=np.ones(n),
+            omega0_n=np.zeros(n), episode_omega0=np.ones(n), t=np.zeros(n, dtype=np.int64),
+            coef=np.ascontiguousarray(np.tile(coef, (n, 1))),
+            tab_index=np.zeros(n, dtype=np.int64), y=np.zeros((n, dyn.N_STATE)),
+            kpi=np.zeros((n, N_KPI)), d=np.zeros(n), period=np.zeros(n, dtype=np.int64),
+            diverged=np.zeros(n, dtype=np.bool_), effort=np.zeros(n), dxi=np.zeros(n),
+            rate=np.zeros(n), omegas=np.ones((n, p)), delta=np.zeros((n, p)),
+            started=np.zeros(n, dtype=np.bool_),
+        )
+
+    @property
+    def num_envs(self) -> int:
+        """The batch size n."""
+        return self.x.shape[0]
+
+    def copy(self) -> EnvState:
+        """A deep copy (arrays and generators), sharing nothing with ``self``."""
+        import copy
+
+        out = {}
+        for f in dataclasses.fields(self):
+            val = getattr(self, f.name)
+            out[f.name] = copy.deepcopy(val) if f.name == "rng" else val.copy()
+        return EnvState(**out)
+
+    def check_like(self, other: EnvState) -> None:
+        """Raise ``ValueError`` unless ``other`` has this state's layout."""
+        for f in dataclasses.fields(self):
+            mine, theirs = getattr(self, f.name), getattr(other, f.name, None)
+            if f.name == "rng":
+                ok = isinstance(theirs, list) and len(theirs) == len(mine)
+            elif f.name == "z":
+                ok = isinstance(theirs, np.ndarray) and theirs.shape[0] == mine.shape[0]
+            else:
+                ok = (isinstance(theirs, np.ndarray) and theirs.shape == mine.shape
+                      and theirs.dtype == mine.dtype)
+            if not ok:
+                raise ValueError(
+                    f"`state` must be an EnvState of this env's layout; its field "
+                    f"{f.name!r} does not match."
+                )
+
+
+class Core:
+    """The Python side of the step core over one :class:`EnvState` batch.
+
+    Holds what does not change during an episode (the config, the mesh tables and the
+    step's scratch arrays) and the state; the single and the vector env both keep one
+    and do nothing else but validation and ``info``.
+    """
+
+    def __init__(self, cfg: EnvConfig, n: int, params: ModelParams, *, reward: str,
+                 lyapunov_weight: float, limit: int, parallel: bool):
+        self.cfg = cfg
+        self.params = params
+        # One table per stiffness mode an episode may use (today: the env's one).
+        self.tables = np.ascontiguousarray(dyn.mesh_tables(params, cfg.steps_per_period)[None])
+        self.coef = params.pack()
+        self.state = EnvState.empty(cfg, n, self.coef)
+        self.reward_mode = REWARDS.index(reward)
+        self.lyapunov_weight = float(lyapunov_weight)
+        self.limit = int(limit)
+        self.parallel = bool(parallel)
+        self.record_kpis = False
+        p = cfg.periods_per_step
+        self.a_in = np.empty((n, cfg.n_act))
+        self.pts = np.empty((n, p, dyn.N_STATE))
+        self.ypts = np.empty((n, p, dyn.N_STATE)) if self.reward_mode == 1 else self.pts
+        self.ratios = np.zeros((n, MAX_PERIOD))  # a row per env: threads share none
+        self.status = np.zeros(n, dtype=np.int64)
+
+    # ------------------------------------------------------------------ the stream
+    def refill(self, i: int) -> None:
+        """Append a block of normals to env i's Δω stream (compacting its row)."""
+        s = self.state
+        block = noise_block(s.rng[i], s.sd[i])
+        rest = s.z[i, s.zpos[i] : s.zlen[i]].copy()
+        need = rest.shape[0] + block.shape[0]
+        if need > s.z.shape[1]:
+            z = np.zeros((s.num_envs, 2 * need))
+            z[:, : s.z.shape[1]] = s.z
+            s.z = z
+        s.z[i, : rest.shape[0]] = rest
+        s.z[i, rest.shape[0] : need] = block
+        s.zlen[i] = need
+        s.zpos[i] = 0
+
+    def draw(self, i: int, a_in: np.ndarray, delta: np.ndarray, omegas: np.ndarray) -> None:
+        """`_pre` for env i (refilling its stream as needed); raises on a bad action."""
+        s, cfg = self.state, self.cfg
+        while True:
+            status, pos, effort, _, dxi = _pre(
+                a_in, s.a[i], cfg.mode, s.omega0[i], cfg.max_detuning, cfg.max_damping,
+                s.sd[i], s.z[i, : s.zlen[i]], int(s.zpos[i]), delta, omegas, s.coef[i],
+                dyn.C_DXI,
+            )
+            if status == 0:
+                s.zpos[i] = pos
+                s.effort[i] = effort
+                s.dxi[i] = dxi
+                return
+            if status == 1:
+                raise ValueError(f"`action` must be finite, got {np.asarray(a_in).tolist()!r}.")
+            self.refill(i)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, idx: np.ndarray, rngs: list, per_env: list[dict]):
+        """Sample, warm up and observe the envs ``idx`` (with their generators ``rngs``).
+
+        Returns:
+            ``(pts, omegas, delta)`` of the warm-up, (m, w, 14), (m, w), (m, w).
+        """
+        s, cfg = self.state, self.cfg
+        w = cfg.warmup_periods
+        m = idx.shape[0]
+        omegas = np.empty((m, w))
+        delta = np.empty((m, w))
+        for j, i in enumerate(idx):
+            rng = rngs[j]
+            s.rng[i] = rng
+            omega0, variance = sample_episode(cfg, rng, self.params, per_env[j])
+            s.episode_omega0[i] = omega0
+            s.variance[i] = variance
+            s.sd[i] = float(np.sqrt(variance))
+            s.t[i] = 0
+            s.omega0[i] = cfg.omega0_at(0, omega0)
+            s.omega0_n[i] = omega0_obs(s.omega0[i])
+            s.zlen[i] = 0
+            s.zpos[i] = 0
+            if s.sd[i] > 0.0:
+                self.refill(i)
+            s.coef[i] = self.coef
+            s.tab_index[i] = 0
+            s.x[i] = 0.0
+            s.win[i] = 0.0
+            s.kpi[i] = 0.0
+            s.rate[i] = 0.0
+            s.a[i] = cfg.neutral_action()
+            self.draw(i, s.a[i].copy(), delta[j], omegas[j])
+            s.effort[i] = 0.0
+            s.dxi[i] = 0.0
+            s.started[i] = True
+        xs = np.zeros((m, dyn.N_STATE))
+        pts = np.empty((m, w, dyn.N_STATE))
+        coefs = np.ascontiguousarray(s.coef[idx])
+        # All episodes of one batch share a table today (tab_index 0).
+        dyn.advance_batch(xs, omegas, coefs, self.tables[0], cfg.steps_per_period, pts)
+        s.x[idx] = xs
+        s.y[idx] = xs + LYAP_D0 * LYAP_DIR
+        p = cfg.periods_per_step
+        for j, i in enumerate(idx):
+            d, period, diverged = _post(
+                pts[j], s.win[i], s.obs[i], s.a[i], s.omega0_n[i], cfg.history,
+                cfg.dispersion_window, MAX_PERIOD, FLOOR, HINT_TOL, OBS_CENTER[0],
+                OBS_CENTER[1], OBS_SCALE[0], OBS_SCALE[1], self.ratios[i],
+            )
+            s.d[i], s.period[i], s.diverged[i] = d, period, diverged
+            # warmup_periods >= periods_per_step: the last step's worth of periods
+            s.omegas[i] = omegas[j, w - p :]
+            s.delta[i] = delta[j, w - p :]
+        return pts, omegas, delta
+
+    # ------------------------------------------------------------------ step
+    def run(self, run: np.ndarray, do_pre: bool, rewards, terminated, truncated) -> None:
+        """Call the step core (serial or parallel) on the envs ``run``."""
+        s, cfg = self.state, self.cfg
+        fn = step_parallel if self.parallel else step_serial
+        fn(run, do_pre, self.a_in, s.a, cfg.mode, s.omega0, cfg.max_detuning,
+           cfg.max_damping, s.sd, s.z, s.zlen, s.zpos, s.delta, s.omegas, s.coef,
+           self.status, s.effort, s.dxi, s.x, self.tables, s.tab_index,
+           cfg.steps_per_period, self.pts, s.win, s.obs, s.omega0_n, cfg.history,
+           cfg.dispersion_window, s.d, s.period, s.diverged, cfg.effort_weight, s.t,
+           self.limit, rewards, terminated, truncated, self.ratios, self.reward_mode,
+           self.lyapunov_weight, s.y, self.ypts, s.rate, self.record_kpis, s.kpi)
+
+    def step(self, active: np.ndarray, rewards, terminated, truncated) -> None:
+        """Step the envs ``active`` with the actions in ``self.a_in`` (validated)."""
+        for i in np.flatnonzero(active):
+            if not np.all(np.isfinite(self.a_in[i])):
+                raise ValueError(
+                    f"`action` must be finite, got {np.asarray(self.a_in[i]).tolist()!r}."
+                )
+        s, cfg = self.state, self.cfg
+        s.t[active] += 1
+        if cfg.scenario == "run-up":
+            for i in np.flatnonzero(active):
+                s.omega0[i] = cfg.omega0_at(int(s.t[i]), s.episode_omega0[i])
+                s.omega0_n[i] = omega0_obs(s.omega0[i])
+        self.status[:] = 0
+        self.run(active, True, rewards, terminated, truncated)
+        refill = active & (self.status != 0)
+        if refill.any():
+            # Rare (a noise block lasts NOISE_BLOCK draws): refill these streams in
+            # Python, draw, and advance just these envs.
+            for i in np.flatnonzero(refill):
+                self.refill(i)
+                self.draw(i, self.a_in[i], s.delta[i], s.omegas[i])
+            self.run(refill, False, rewards, terminated, truncated)
+
+    def kpis(self, i: int = 0) -> dict[str, float]:
+        """The physical KPIs of env i's controlled periods so far (NaN before any).
+
+        ``dte_rms``: RMS of x13 about its mean (the dynamic transmission error);
+        ``contact_loss``: fraction of τ with |x13| <= b (teeth apart);
+        ``backside_impacts``: fraction of τ with x13 < -b; ``peak_mesh_force``: max |F|.
+        All time averages weight the RK4 step-end samples by the step h.
+        """
+        k = self.state.kpi[i]
+        big_t = k[KPI_T]
+        if not big_t > 0.0:
+            return {"dte_rms": math.nan, "contact_loss": math.nan,
+                    "backside_impacts": math.nan, "peak_mesh_force": math.nan}
+        mean = k[KPI_S1] / big_t
+        var = max(k[KPI_S2] / big_t - mean * mean, 0.0)
+        return {"dte_rms": math.sqrt(var), "contact_loss": k[KPI_LOSS] / big_t,
+                "backside_impacts": k[KPI_BACK] / big_t, "peak_mesh_force": float(k[KPI_PEAK])}
+
+
 def omega0_obs(omega0: float) -> float:
     """ω0 as observed: (ω0 - OMEGA_REF) / OMEGA_REF clipped to [-1, 1]."""
     x = (omega0 - OMEGA_REF) / OMEGA_REF
     return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
 
 
-#: The strings of ``info["regime_hint"]``, by best period (0: none found).
-HINTS = ("aperiodic",) + tuple(f"period-{p}" for p in range(1, 257))
-
-
-def hint(period: int) -> str:
-    """``info["regime_hint"]`` for a best period (0 means none up to ``max_period``)."""
-    return HINTS[period] if period < len(HINTS) else f"period-{period}"
-
-
-MAX_PERIOD = DEFAULT_MAX_PERIOD  # the analysis' default: periods up to 16 read as periodic
-FLOOR = DEFAULT_FLOOR  # the analysis' default noise floor η = 0.05

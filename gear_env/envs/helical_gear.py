@@ -7,6 +7,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
@@ -177,6 +178,8 @@ class HelicalGearEnv(gym.Env):
         run_up: tuple[float, float] = (0.5, 1.6),
         run_up_steps: int = 256,
         dispersion_window: int = 32,
+        reward: str = "dispersion",
+        lyapunov_weight: float = 1.0,
         render_mode: str | None = None,
     ) -> None:
         cfg = EnvConfig.build(
@@ -187,41 +190,31 @@ class HelicalGearEnv(gym.Env):
             scenario=scenario, run_up=run_up, run_up_steps=run_up_steps,
             dispersion_window=dispersion_window,
         )
+        reward = v.choice("reward", reward, cm.REWARDS)
+        lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)
         if render_mode is not None:
             v.choice("render_mode", render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
         self.config = cfg
+        self.reward = reward
+        self.lyapunov_weight = lyapunov_weight
         self.params = cfg.params()
         self.periods_per_step = cfg.periods_per_step
         self.steps_per_period = cfg.steps_per_period
-        self._mode = cfg.mode
         self.action_space = spaces.Box(-1.0, 1.0, shape=(cfg.n_act,), dtype=np.float32)
         low, high = cfg.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         if isinstance(cfg.omega0, str):
             for s2 in cfg.variance:  # fail at construction, not at the first reset
                 cm.chaotic_windows_cached(self.params, s2, cfg.steps_per_period)
-
-        # Preallocated buffers: the hot path allocates nothing but the info dict.
-        p = cfg.periods_per_step
-        self._tab = dyn.mesh_tables(self.params, cfg.steps_per_period)
-        self._coef = self.params.pack()
-        self._x = np.zeros(dyn.N_STATE)
-        self._pts = np.empty((p, dyn.N_STATE))
-        self._omegas = np.empty(p)
-        self._delta = np.empty(p)
-        self._a_in = np.empty(cfg.n_act)
-        self._a = cfg.neutral_action()
-        self._win = np.zeros((cfg.buffer_len, 2))
-        self._obs = np.zeros(cfg.obs_dim, dtype=np.float32)
-        self._ratios = np.zeros(cm.MAX_PERIOD)
-        self._z = np.zeros(0)
-        self._zpos = 0
-        self._sd = 0.0
-        self._omega0 = 1.0
-        self._episode_omega0 = 1.0
-        self._variance = 0.0
-        self._t = 0
+        # A batch of one on the shared step core; TimeLimit truncates, not the core.
+        self._core = cm.Core(cfg, 1, self.params, reward=reward,
+                             lyapunov_weight=lyapunov_weight,
+                             limit=np.iinfo(np.int64).max, parallel=False)
+        self._run = np.ones(1, dtype=np.bool_)
+        self._rewards = np.zeros(1)
+        self._terminated = np.zeros(1, dtype=np.bool_)
+        self._truncated = np.zeros(1, dtype=np.bool_)
         self._recorder = None
         self._viewer = None
         if render_mode is not None:
@@ -233,17 +226,74 @@ class HelicalGearEnv(gym.Env):
     @property
     def state(self) -> np.ndarray:
         """A copy of the current 14-vector state (MODEL.md order, 0-based)."""
-        return self._x.copy()
+        return self._core.state.x[0].copy()
 
     @property
     def omega0(self) -> float:
         """ω0 in force at the current step."""
-        return self._omega0
+        return float(self._core.state.omega0[0])
 
     @property
     def variance(self) -> float:
         """Var(Δω) of the current episode."""
-        return self._variance
+        return float(self._core.state.variance[0])
+
+    @property
+    def tables(self) -> np.ndarray:
+        """The mesh tables the episodes may use, (n_tables, 2N+1, 4); see EnvState."""
+        return self._core.tables
+
+    @property
+    def record_kpis(self) -> bool:
+        """Whether steps accumulate the physical KPIs (`kpis`); off by default (speed)."""
+        return self._core.record_kpis
+
+    @record_kpis.setter
+    def record_kpis(self, on: bool) -> None:
+        self._core.record_kpis = bool(on)
+
+    def kpis(self) -> dict[str, float]:
+        """The physical KPIs of the periods stepped since reset while ``record_kpis``.
+
+        ``dte_rms``, ``contact_loss``, ``backside_impacts``, ``peak_mesh_force``: see
+        :meth:`gear_env.envs._common.Core.kpis`.
+        """
+        return self._core.kpis(0)
+
+    def get_state(self) -> cm.EnvState:
+        """A deep copy of everything that fixes this episode's future (a batch of one)."""
+        return self._core.state.copy()
+
+    def set_state(self, state: cm.EnvState) -> None:
+        """Continue from ``state`` (copied); the generator becomes the state's own.
+
+        Raises:
+            ValueError: If ``state`` is not an EnvState of this env's layout.
+        """
+        if not isinstance(state, cm.EnvState):
+            raise ValueError(f"`state` must be an EnvState, got {type(state).__name__}.")
+        self._core.state.check_like(state)
+        self._core.state = state.copy()
+        if state.started[0]:
+            self._np_random = self._core.state.rng[0]
+
+    def _info(self, reset: bool) -> dict[str, Any]:
+        s = self._core.state
+        info = {
+            "omega": float(s.omegas[0, -1]),
+            "mesh_frequencies": s.omegas[0].copy(),
+            "delta_omega": float(s.delta[0, -1]),
+            "delta_xi": float(s.dxi[0]),
+            "dispersion": float(s.d[0]),
+            "effort": float(s.effort[0]),
+            "lyapunov_rate": float(s.rate[0]),
+            "period": int(s.period[0]),
+            "omega0": float(s.omega0[0]),
+            "variance": float(s.variance[0]),
+            "diverged": bool(s.diverged[0]),
+            "state": s.x[0].copy(),
+        }
+        return info
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -255,75 +305,16 @@ class HelicalGearEnv(gym.Env):
             options: ``{"omega0": ..., "variance": ...}`` to fix either for this episode.
 
         Returns:
-            The first observation and the info dict (with ``state``).
+            The first observation and the info dict.
         """
         super().reset(seed=seed)
-        cfg = self.config
-        rng = self.np_random
-        omega0, variance = cm.sample_episode(cfg, rng, self.params, options)
-        self._episode_omega0 = omega0
-        self._variance = variance
-        self._sd = float(np.sqrt(variance))
-        self._t = 0
-        self._omega0 = cfg.omega0_at(0, omega0)
-        self._z = cm.noise_block(rng, self._sd) if self._sd > 0.0 else np.zeros(0)
-        self._zpos = 0
-        self._x[:] = 0.0
-        self._win[:] = 0.0
-        self._a = cfg.neutral_action()
-        p = cfg.periods_per_step
-        w = cfg.warmup_periods
-        pts = np.empty((w, dyn.N_STATE))
-        omegas = np.empty(w)
-        delta = np.empty(w)
-        if w > 0:
-            self._draw(self._a.copy(), self._omega0, delta, omegas)
-            dyn.advance(self._x, omegas, self._coef, self._tab, cfg.steps_per_period, pts)
-        d, period, diverged = cm._post(
-            pts, self._win, self._obs, self._a, cm.omega0_obs(self._omega0),
-            cfg.history, cfg.dispersion_window, cm.MAX_PERIOD, cm.FLOOR, cm.HINT_TOL,
-            cm.OBS_CENTER[0], cm.OBS_CENTER[1], cm.OBS_SCALE[0], cm.OBS_SCALE[1],
-            self._ratios,
-        )
-        mesh = np.full(p, np.nan)
-        mesh[max(p - w, 0) :] = omegas[max(w - p, 0) :]
-        info = {
-            "omega": float(omegas[-1]) if w else self._omega0,
-            "mesh_frequencies": mesh,
-            "delta_omega": float(delta[-1]) if w else 0.0,
-            "delta_xi": 0.0,
-            "dispersion": float(d),
-            "effort": 0.0,
-            "regime_hint": cm.hint(period),
-            "period": int(period),
-            "omega0": self._omega0,
-            "variance": variance,
-            "diverged": bool(diverged),
-            "state": self._x.copy(),
-        }
+        pts, omegas, _ = self._core.reset(np.zeros(1, dtype=np.int64), [self.np_random],
+                                          [options])
         if self._recorder is not None:
-            self._recorder.start(np.zeros(dyn.N_STATE), pts, omegas)
+            self._recorder.start(np.zeros(dyn.N_STATE), pts[0], omegas[0])
             if self.render_mode == "human":
                 self.render()
-        return self._obs.copy(), info
-
-    def _draw(self, a_in, omega0, delta, omegas) -> tuple[float, float, float]:
-        """Map the action and draw Δω for ``len(omegas)`` periods; refill the stream."""
-        cfg = self.config
-        while True:
-            status, pos, effort, omega_cmd, dxi = cm._pre(
-                a_in, self._a, self._mode, omega0, cfg.max_detuning, cfg.max_damping,
-                self._sd, self._z, self._zpos, delta, omegas, self._coef, dyn.C_DXI,
-            )
-            if status == 0:
-                self._zpos = pos
-                return effort, omega_cmd, dxi
-            if status == 1:
-                raise ValueError(
-                    f"`action` must be finite, got {np.asarray(a_in).tolist()!r}."
-                )
-            self._z = np.concatenate([self._z[self._zpos :], cm.noise_block(self.np_random, self._sd)])
-            self._zpos = 0
+        return self._core.state.obs[0].copy(), self._info(True)
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance ``periods_per_step`` mesh periods under ``action``.
@@ -335,58 +326,35 @@ class HelicalGearEnv(gym.Env):
             ``(observation, reward, terminated, truncated, info)``.
 
         Raises:
+            gymnasium.error.ResetNeeded: Before the first ``reset``.
             ValueError: If the action has the wrong shape or is NaN / infinite.
         """
-        cfg = self.config
-        a_in = self._a_in
+        core = self._core
+        if not core.state.started[0]:
+            raise ResetNeeded("Cannot call env.step() before calling env.reset()")
         try:
-            a_in[:] = action
+            core.a_in[0] = action
         except (ValueError, TypeError):
             raise ValueError(
                 f"`action` must be an array of shape {self.action_space.shape} with "
                 f"values in [-1, 1], got {action!r}."
             ) from None
-        self._t += 1
-        if cfg.scenario == "run-up":
-            self._omega0 = cfg.omega0_at(self._t, self._episode_omega0)
-        try:
-            effort, _, dxi = self._draw(a_in, self._omega0, self._delta, self._omegas)
-        except ValueError:
-            self._t -= 1
-            raise
-        dyn.advance(self._x, self._omegas, self._coef, self._tab, cfg.steps_per_period, self._pts)
-        d, period, diverged = cm._post(
-            self._pts, self._win, self._obs, self._a, cm.omega0_obs(self._omega0),
-            cfg.history, cfg.dispersion_window, cm.MAX_PERIOD, cm.FLOOR, cm.HINT_TOL,
-            cm.OBS_CENTER[0], cm.OBS_CENTER[1], cm.OBS_SCALE[0], cm.OBS_SCALE[1],
-            self._ratios,
-        )
-        reward = -d - cfg.effort_weight * effort
-        info = {
-            "omega": float(self._omegas[-1]),
-            "mesh_frequencies": self._omegas.copy(),
-            "delta_omega": float(self._delta[-1]),
-            "delta_xi": dxi,
-            "dispersion": d,
-            "effort": effort,
-            "regime_hint": cm.HINTS[period],
-            "period": period,
-            "omega0": self._omega0,
-            "variance": self._variance,
-            "diverged": diverged,
-        }
+        core.step(self._run, self._rewards, self._terminated, self._truncated)
+        s = core.state
         if self._recorder is not None:
-            self._recorder.push(self._pts, self._omegas, dxi)
+            self._recorder.push(core.pts[0], s.omegas[0], float(s.dxi[0]))
             if self.render_mode == "human":
                 self.render()
-        return self._obs.copy(), reward, diverged, False, info
+        diverged = bool(s.diverged[0])
+        return (s.obs[0].copy(), float(self._rewards[0]), diverged, False,
+                self._info(False))
 
     def render(self) -> np.ndarray | None:
         """Draw the Poincaré map and the x13 time history.
 
         Returns:
-            An (H, W, 3) uint8 frame for "rgb_array"; None for "human" (shown in a
-            window) and when no render mode is set.
+            An (H, W, 3) uint8 frame for "rgb_array"; None for "human" (drawn into a
+            matplotlib window, ``self.viewer``) and when no render mode is set.
         """
         if self.render_mode is None:
             gym.logger.warn(
@@ -397,7 +365,7 @@ class HelicalGearEnv(gym.Env):
         from gear_env.envs.rendering import HumanViewer, render_frame
 
         title = (
-            f"HelicalGear-v0  ω0={self._omega0:.3f}  variance={self._variance:g}  "
+            f"HelicalGear-v0  ω0={self.omega0:.3f}  variance={self.variance:g}  "
             f"control={self.config.control}"
         )
         frame = render_frame(self._recorder, self.params, self.steps_per_period, title=title)
@@ -407,6 +375,22 @@ class HelicalGearEnv(gym.Env):
             self._viewer = HumanViewer(self.metadata["render_fps"])
         self._viewer.show(frame)
         return None
+
+    @property
+    def viewer(self):
+        """The "human" render window (None before the first frame)."""
+        return self._viewer
+
+    def __deepcopy__(self, memo):
+        """An independent twin with the same future (the render window is not copied)."""
+        import copy
+
+        cls = type(self)
+        twin = cls.__new__(cls)
+        memo[id(self)] = twin
+        for key, value in self.__dict__.items():
+            setattr(twin, key, None if key == "_viewer" else copy.deepcopy(value, memo))
+        return twin
 
     def close(self) -> None:
         """Close the render window, if any."""

@@ -1,7 +1,7 @@
 """Native vector env: N helical gears stepped in one parallel region per step.
 
-Each step is one parallel region (numba ``prange``) that runs the kernel's per-env map
-``dyn.advance_nb`` and the per-env reward/observation work (`_step_batch`).
+Each step is one parallel region: the shared step core ``_common.step_parallel`` (numba
+``prange`` over the envs of `_common._step_env`, the same function the single env runs).
 """
 
 from __future__ import annotations
@@ -10,102 +10,28 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from numba import njit, prange
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env.envs import _common as cm
 from gear_env.envs._common import EnvConfig
 
-
-@njit(cache=True, parallel=True)
-def _step_batch(a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta, omegas,
-                coef, c_dxi, run, do_pre, status, effort, dxi, x, tab, n_steps, pts, win, obs,
-                omega0_n, k_hist, n_win, max_period, floor, tol, c13, c14, s13, s14, d_out,
-                period_out, div_out, effort_weight, t, limit, rewards, terminated, truncated,
-                ratios):
-    """One env step of the sub-envs ``run``, in one parallel region (``prange`` over envs).
-
-    Sub-env ``i`` runs, on one thread: `_common._pre` (if ``do_pre``), the kernel's
-    per-env map ``dyn.advance_nb`` over the step's periods, `_common._post`, its reward
-    and its episode-end flags. Every write goes to row ``i`` of the arrays (``ratios``
-    is an (num_envs, max_period) scratch), so the threads share nothing and each
-    sub-env's numbers are those of a single env, bit for bit.
-
-    With ``do_pre``, sub-envs outside ``run`` get Ω_k = ω0, reward 0 and no episode
-    end; without it (the second call for the sub-envs whose noise block ran out, whose
-    `_pre` the caller did after a refill) they are left untouched.
-
-    Returns:
-        ``(n_refill, n_done)``: ``(-1, 0)`` (and nothing changed) if an action is not
-        finite; else the number of sub-envs whose noise block ran out (status 2: they
-        were not advanced; refill, draw and call again for them without ``do_pre``)
-        and the number of advanced sub-envs that terminated or were truncated.
-    """
-    n = a_in.shape[0]
-    # Validate every action before any sub-env changes.
-    if do_pre:
-        for i in range(n):
-            for j in range(a_in.shape[1]):
-                if not np.isfinite(a_in[i, j]):
-                    return -1, 0
-    for i in prange(n):
-        if not run[i]:
-            if do_pre:
-                status[i] = 0
-                for k in range(omegas.shape[1]):
-                    omegas[i, k] = omega0[i]
-                rewards[i] = 0.0
-                terminated[i] = False
-                truncated[i] = False
-            continue
-        if do_pre:
-            st, pos, eff, _, dx = cm._pre(a_in[i], a[i], mode, omega0[i], max_det, max_damp,
-                                          sd[i], z[i, : zlen[i]], zpos[i], delta[i],
-                                          omegas[i], coef[i], c_dxi)
-            status[i] = st
-            if st != 0:
-                continue
-            zpos[i] = pos
-            effort[i] = eff
-            dxi[i] = dx
-        dyn.advance_nb(x[i], omegas[i], coef[i], tab, n_steps, pts[i], 0)
-        d, p, dv = cm._post(pts[i], win[i], obs[i], a[i], omega0_n[i], k_hist, n_win,
-                            max_period, floor, tol, c13, c14, s13, s14, ratios[i])
-        d_out[i] = d
-        period_out[i] = p
-        div_out[i] = dv
-        rewards[i] = -d - effort_weight * effort[i]
-        terminated[i] = dv
-        truncated[i] = t[i] >= limit
-    n_refill = 0
-    n_done = 0
-    for i in range(n):
-        if run[i]:
-            if do_pre and status[i] != 0:
-                n_refill += 1
-            elif terminated[i] or truncated[i]:
-                n_done += 1
-    return n_refill, n_done
-
-
-#: ``cm.HINTS`` as an object array, indexed by the (num_envs,) best periods at once.
-_HINTS = np.array(cm.HINTS, dtype=object)
 #: The ``_key`` masks of a step's info, in the order of `_step_info`'s keys.
 _STEP_MASK_KEYS = tuple(
     "_" + key
     for key in ("omega", "mesh_frequencies", "delta_omega", "delta_xi", "dispersion", "effort",
-                "regime_hint", "period", "omega0", "variance", "diverged")
+                "lyapunov_rate", "period", "omega0", "variance", "diverged", "state")
 )
 
 
 class HelicalGearVectorEnv(VectorEnv):
     """``num_envs`` independent :class:`~gear_env.envs.helical_gear.HelicalGearEnv` copies.
 
-    A step is **one** parallel region (numba ``prange`` over the envs, `_step_batch`)
+    A step is **one** parallel region (numba ``prange`` over the envs, `_common.step_parallel`)
     that runs, per env, the action mapping and noise, the kernel's per-env map
     ``gear_env.dynamics.advance_nb`` and the window/dispersion/observation/reward
     update. Only the episode sampling at reset (whose warm-up is one
@@ -165,6 +91,8 @@ class HelicalGearVectorEnv(VectorEnv):
         run_up: tuple[float, float] = (0.5, 1.6),
         run_up_steps: int = 256,
         dispersion_window: int = 32,
+        reward: str = "dispersion",
+        lyapunov_weight: float = 1.0,
         max_episode_steps: int | None = 256,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
@@ -207,41 +135,16 @@ class HelicalGearVectorEnv(VectorEnv):
             for s2 in cfg.variance:
                 cm.chaotic_windows_cached(self.params, s2, cfg.steps_per_period)
 
-        p = cfg.periods_per_step
-        self._tab = dyn.mesh_tables(self.params, cfg.steps_per_period)
-        self._coef = np.ascontiguousarray(np.tile(self.params.pack(), (n, 1)))
-        self._x = np.zeros((n, dyn.N_STATE))
-        self._pts = np.empty((n, p, dyn.N_STATE))
-        self._omegas = np.empty((n, p))
-        self._delta = np.zeros((n, p))
-        self._a_in = np.empty((n, cfg.n_act))
-        self._a = np.tile(cfg.neutral_action(), (n, 1))
-        self._win = np.zeros((n, cfg.buffer_len, 2))
-        self._obs = np.zeros((n, cfg.obs_dim), dtype=np.float32)
-        self._ratios = np.zeros(cm.MAX_PERIOD)
-        self._ratios_batch = np.zeros((n, cm.MAX_PERIOD))  # a row per env: threads share none
-        self._z = np.zeros((n, 2 * cm.NOISE_BLOCK))
-        self._zlen = np.zeros(n, dtype=np.int64)
-        self._zpos = np.zeros(n, dtype=np.int64)
-        self._sd = np.zeros(n)
-        self._omega0 = np.ones(n)
-        self._omega0_n = np.zeros(n)
-        self._episode_omega0 = np.ones(n)
-        self._variance = np.zeros(n)
-        self._t = np.zeros(n, dtype=np.int64)
-        self._status = np.zeros(n, dtype=np.int64)
-        self._effort = np.zeros(n)
-        self._dxi = np.zeros(n)
-        self._d = np.zeros(n)
-        self._period = np.zeros(n, dtype=np.int64)
-        self._diverged = np.zeros(n, dtype=np.bool_)
+        reward = v.choice("reward", reward, cm.REWARDS)
+        self.reward = reward
+        self.lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)
+        # No time limit is an unreachable limit (int64 step counters).
+        limit = np.iinfo(np.int64).max if max_episode_steps is None else max_episode_steps
+        self._core = cm.Core(cfg, n, self.params, reward=reward,
+                             lyapunov_weight=self.lyapunov_weight, limit=limit, parallel=True)
         self._all = np.ones(n, dtype=np.bool_)
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._autoreset_any = False
-        self._mode = cfg.mode
-        # No time limit is an unreachable limit (int64 step counters).
-        self._limit = np.iinfo(np.int64).max if max_episode_steps is None else max_episode_steps
-        self._rngs: list[np.random.Generator | None] = [None] * n
         self._rng_seeds: list[int | None] = [None] * n
         self._recorders = None
         if render_mode is not None:
@@ -253,17 +156,53 @@ class HelicalGearVectorEnv(VectorEnv):
     @property
     def state(self) -> np.ndarray:
         """A copy of the (num_envs, 14) states."""
-        return self._x.copy()
+        return self._core.state.x.copy()
 
     @property
     def np_random_seed(self) -> tuple[int | None, ...]:
         """The seeds of the sub-envs' generators (None before the first reset)."""
         return tuple(self._rng_seeds)
 
+    @property
+    def tables(self) -> np.ndarray:
+        """The mesh tables the episodes may use, (n_tables, 2N+1, 4); see EnvState."""
+        return self._core.tables
+
+    @property
+    def record_kpis(self) -> bool:
+        """Whether steps accumulate the physical KPIs (`kpis`); off by default (speed)."""
+        return self._core.record_kpis
+
+    @record_kpis.setter
+    def record_kpis(self, on: bool) -> None:
+        self._core.record_kpis = bool(on)
+
+    def kpis(self, i: int) -> dict[str, float]:
+        """The physical KPIs of sub-env ``i`` since its reset (see ``Core.kpis``)."""
+        return self._core.kpis(int(i))
+
+    def get_state(self) -> cm.EnvState:
+        """A deep copy of everything that fixes the sub-envs' futures (the batch)."""
+        return self._core.state.copy()
+
+    def set_state(self, state: cm.EnvState) -> None:
+        """Continue from ``state`` (copied); pending autoresets are cleared.
+
+        Raises:
+            ValueError: If ``state`` is not an EnvState of this env's layout.
+        """
+        if not isinstance(state, cm.EnvState):
+            raise ValueError(f"`state` must be an EnvState, got {type(state).__name__}.")
+        self._core.state.check_like(state)
+        self._core.state = state.copy()
+        self._autoreset[:] = False
+        self._autoreset_any = False
+
     def _rng(self, i: int) -> np.random.Generator:
-        if self._rngs[i] is None:
-            self._rngs[i], self._rng_seeds[i] = seeding.np_random()
-        return self._rngs[i]
+        rngs = self._core.state.rng
+        if rngs[i] is None:
+            rngs[i], self._rng_seeds[i] = seeding.np_random()
+        return rngs[i]
 
     def _per_env(self, options: dict[str, Any], key: str, idx: np.ndarray) -> list[dict]:
         """Split an option given once or per env into per-env option dicts."""
@@ -324,7 +263,7 @@ class HelicalGearVectorEnv(VectorEnv):
         idx = np.flatnonzero(mask)
         for i in idx:
             if seeds[i] is not None:
-                self._rngs[i], self._rng_seeds[i] = seeding.np_random(int(seeds[i]))
+                self._core.state.rng[i], self._rng_seeds[i] = seeding.np_random(int(seeds[i]))
         opts_w = self._per_env(options, "omega0", idx)
         opts_s = self._per_env(options, "variance", idx)
         unknown = set(options) - {"omega0", "variance"}
@@ -337,92 +276,21 @@ class HelicalGearVectorEnv(VectorEnv):
         infos = self._reset_envs(idx, per_env)
         self._autoreset[idx] = False
         self._autoreset_any = bool(self._autoreset.any())
-        return self._obs.copy(), infos
+        return self._core.state.obs.copy(), infos
 
     def _reset_envs(self, idx: np.ndarray, per_env: list[dict]) -> dict[str, Any]:
         """Sample, warm up and observe the sub-envs ``idx``; return their vector info."""
-        cfg = self.config
-        w = cfg.warmup_periods
-        m = idx.shape[0]
-        omegas = np.empty((m, w))
-        delta = np.empty((m, w))
-        for j, i in enumerate(idx):
-            rng = self._rng(i)
-            omega0, variance = cm.sample_episode(cfg, rng, self.params, per_env[j])
-            self._episode_omega0[i] = omega0
-            self._variance[i] = variance
-            self._sd[i] = float(np.sqrt(variance))
-            self._t[i] = 0
-            self._omega0[i] = cfg.omega0_at(0, omega0)
-            self._omega0_n[i] = cm.omega0_obs(self._omega0[i])
-            self._zlen[i] = 0
-            self._zpos[i] = 0
-            if self._sd[i] > 0.0:
-                self._refill(i)
-            self._x[i] = 0.0
-            self._win[i] = 0.0
-            self._a[i] = cfg.neutral_action()
-            if w > 0:
-                self._draw_one(i, self._a[i].copy(), delta[j], omegas[j])
-        xs = np.zeros((m, dyn.N_STATE))
-        pts = np.empty((m, w, dyn.N_STATE))
-        if w > 0:
-            coefs = np.ascontiguousarray(self._coef[idx])
-            dyn.advance_batch(xs, omegas, coefs, self._tab, cfg.steps_per_period, pts)
-            self._coef[idx] = coefs
-        self._x[idx] = xs
-        for j, i in enumerate(idx):
-            d, period, diverged = cm._post(
-                pts[j], self._win[i], self._obs[i], self._a[i], self._omega0_n[i],
-                cfg.history, cfg.dispersion_window, cm.MAX_PERIOD, cm.FLOOR, cm.HINT_TOL,
-                cm.OBS_CENTER[0], cm.OBS_CENTER[1], cm.OBS_SCALE[0], cm.OBS_SCALE[1],
-                self._ratios,
-            )
-            self._d[i], self._period[i], self._diverged[i] = d, period, diverged
-            self._effort[i] = 0.0
-            self._dxi[i] = 0.0
-            if self._recorders is not None:
+        rngs = [self._rng(i) for i in idx]
+        pts, omegas, _ = self._core.reset(idx, rngs, per_env)
+        if self._recorders is not None:
+            for j, i in enumerate(idx):
                 self._recorders[i].start(np.zeros(dyn.N_STATE), pts[j], omegas[j])
-        p = cfg.periods_per_step
-        mesh = np.full((m, p), np.nan)
-        dlast = np.zeros(m)
-        if w > 0:
-            mesh[:, max(p - w, 0) :] = omegas[:, max(w - p, 0) :]
-            dlast = delta[:, -1].copy()
-        return self._vector_info(idx, mesh, dlast, state=xs)
+        return self._vector_info(idx, state=self._core.state.x[idx])
 
-    def _refill(self, i: int) -> None:
-        """Append a block of normals to sub-env i's Δω stream (compacting the row)."""
-        block = cm.noise_block(self._rng(i), self._sd[i])
-        rest = self._z[i, self._zpos[i] : self._zlen[i]].copy()
-        need = rest.shape[0] + block.shape[0]
-        if need > self._z.shape[1]:
-            z = np.zeros((self.num_envs, 2 * need))
-            z[:, : self._z.shape[1]] = self._z
-            self._z = z
-        self._z[i, : rest.shape[0]] = rest
-        self._z[i, rest.shape[0] : need] = block
-        self._zlen[i] = need
-        self._zpos[i] = 0
-
-    def _draw_one(self, i: int, a_in: np.ndarray, delta: np.ndarray, omegas: np.ndarray):
-        cfg = self.config
-        while True:
-            status, pos, effort, _, dxi = cm._pre(
-                a_in, self._a[i], cfg.mode, self._omega0[i], cfg.max_detuning,
-                cfg.max_damping, self._sd[i], self._z[i, : self._zlen[i]],
-                int(self._zpos[i]), delta, omegas, self._coef[i], dyn.C_DXI,
-            )
-            if status == 0:
-                self._zpos[i] = pos
-                self._effort[i] = effort
-                self._dxi[i] = dxi
-                return
-            self._refill(i)
-
-    def _vector_info(self, idx, mesh, dlast, state=None) -> dict[str, Any]:
+    def _vector_info(self, idx, state=None) -> dict[str, Any]:
         """Vector info of the sub-envs ``idx`` (all keys of the single env's info)."""
         n = self.num_envs
+        s = self._core.state
         full = idx.shape[0] == n
         mask = np.ones(n, dtype=np.bool_) if full else np.zeros(n, dtype=np.bool_)
         mask[idx] = True
@@ -435,22 +303,18 @@ class HelicalGearVectorEnv(VectorEnv):
             return arr
 
         p = self.config.periods_per_step
-        hints = np.full(n, None, dtype=object)
-        for i in idx:
-            hints[i] = cm.HINTS[self._period[i]]
-        mf = put(mesh, np.float64, (p,))
         info = {
-            "omega": put(mesh[:, -1], np.float64),
-            "mesh_frequencies": mf,
-            "delta_omega": put(dlast, np.float64),
-            "delta_xi": put(self._dxi[idx], np.float64),
-            "dispersion": put(self._d[idx], np.float64),
-            "effort": put(self._effort[idx], np.float64),
-            "regime_hint": hints,
-            "period": put(self._period[idx], np.int64),
-            "omega0": put(self._omega0[idx], np.float64),
-            "variance": put(self._variance[idx], np.float64),
-            "diverged": put(self._diverged[idx], np.bool_),
+            "omega": put(s.omegas[idx, -1], np.float64),
+            "mesh_frequencies": put(s.omegas[idx], np.float64, (p,)),
+            "delta_omega": put(s.delta[idx, -1], np.float64),
+            "delta_xi": put(s.dxi[idx], np.float64),
+            "dispersion": put(s.d[idx], np.float64),
+            "effort": put(s.effort[idx], np.float64),
+            "lyapunov_rate": put(s.rate[idx], np.float64),
+            "period": put(s.period[idx], np.int64),
+            "omega0": put(s.omega0[idx], np.float64),
+            "variance": put(s.variance[idx], np.float64),
+            "diverged": put(s.diverged[idx], np.bool_),
         }
         if state is not None:
             info["state"] = put(state, np.float64, (dyn.N_STATE,))
@@ -468,17 +332,23 @@ class HelicalGearVectorEnv(VectorEnv):
             ``(observations, rewards, terminations, truncations, infos)``.
 
         Raises:
+            gymnasium.error.ResetNeeded: If a sub-env has never been reset.
             ValueError: For a wrong shape or a NaN / infinite action.
         """
-        cfg = self.config
         n = self.num_envs
+        core = self._core
+        s = core.state
+        if not s.started.all():
+            raise ResetNeeded("Cannot call env.step() before calling env.reset()")
         try:
-            self._a_in[:] = actions
+            core.a_in[:] = actions
         except (ValueError, TypeError):
             raise ValueError(
                 f"`actions` must be an array of shape {self.action_space.shape}, "
                 f"got {np.shape(actions)!r}."
             ) from None
+        if not np.all(np.isfinite(core.a_in)):
+            raise ValueError(f"`actions` must be finite, got {np.asarray(actions).tolist()!r}.")
         pending = self._autoreset_any
         if self.autoreset_mode == AutoresetMode.DISABLED and pending:
             raise ValueError(
@@ -488,38 +358,16 @@ class HelicalGearVectorEnv(VectorEnv):
         # NEXT_STEP: the sub-envs that finished last step are reset instead of stepped.
         all_active = not (pending and self.autoreset_mode == AutoresetMode.NEXT_STEP)
         active = self._all if all_active else ~self._autoreset
-        t = self._t
-        if all_active:
-            t += 1
-        else:
-            t[active] += 1
-        if cfg.scenario == "run-up":
-            for i in np.flatnonzero(active):
-                self._omega0[i] = cfg.omega0_at(int(t[i]), self._episode_omega0[i])
-                self._omega0_n[i] = cm.omega0_obs(self._omega0[i])
-        rewards = np.empty(n)
-        terminated = np.empty(n, dtype=np.bool_)
-        truncated = np.empty(n, dtype=np.bool_)
-        n_refill, n_done = self._run_step(active, True, rewards, terminated, truncated)
-        if n_refill < 0:  # nothing was drawn or advanced: undo the step count
-            if all_active:
-                t -= 1
-            else:
-                t[active] -= 1
-            raise ValueError(f"`actions` must be finite, got {np.asarray(actions).tolist()!r}.")
-        if n_refill:
-            # Rare (a noise block lasts NOISE_BLOCK draws): refill these sub-envs' streams
-            # in Python, then advance just them.
-            refill = self._status != 0
-            for i in np.flatnonzero(refill):
-                self._refill(i)
-                self._draw_one(i, self._a_in[i], self._delta[i], self._omegas[i])
-            n_done += self._run_step(refill, False, rewards, terminated, truncated)[1]
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=np.bool_)
+        truncated = np.zeros(n, dtype=np.bool_)
+        core.step(active, rewards, terminated, truncated)
         infos = self._step_info()
         if self._recorders is not None:
             for i in np.flatnonzero(active):
-                self._recorders[i].push(self._pts[i], self._omegas[i], self._dxi[i])
+                self._recorders[i].push(core.pts[i], s.omegas[i], s.dxi[i])
         done = terminated | truncated
+        n_done = int(done.sum())
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             if not all_active:
                 waiting = np.flatnonzero(~active)
@@ -532,7 +380,7 @@ class HelicalGearVectorEnv(VectorEnv):
                 finished = np.flatnonzero(done)
                 final_obs = np.full(n, None, dtype=object)
                 for i in finished:
-                    final_obs[i] = self._obs[i].copy()
+                    final_obs[i] = s.obs[i].copy()
                 final_info = _subset_info(infos, finished, n)
                 rinfo = self._reset_envs(finished, [{} for _ in finished])
                 _merge_info(infos, rinfo, finished)
@@ -543,37 +391,25 @@ class HelicalGearVectorEnv(VectorEnv):
         else:
             self._autoreset = done
             self._autoreset_any = n_done > 0
-        return self._obs.copy(), rewards, terminated, truncated, infos
-
-    def _run_step(self, run, do_pre, rewards, terminated, truncated) -> tuple[int, int]:
-        """Call the module's `_step_batch` on this env's buffers (see there)."""
-        cfg = self.config
-        return _step_batch(
-            self._a_in, self._a, self._mode, self._omega0, cfg.max_detuning, cfg.max_damping,
-            self._sd, self._z, self._zlen, self._zpos, self._delta, self._omegas, self._coef,
-            dyn.C_DXI, run, do_pre, self._status, self._effort, self._dxi, self._x, self._tab,
-            cfg.steps_per_period, self._pts, self._win, self._obs, self._omega0_n, cfg.history,
-            cfg.dispersion_window, cm.MAX_PERIOD, cm.FLOOR, cm.HINT_TOL, cm.OBS_CENTER[0],
-            cm.OBS_CENTER[1], cm.OBS_SCALE[0], cm.OBS_SCALE[1], self._d, self._period,
-            self._diverged, cfg.effort_weight, self._t, self._limit, rewards, terminated,
-            truncated, self._ratios_batch,
-        )
+        return s.obs.copy(), rewards, terminated, truncated, infos
 
     def _step_info(self) -> dict[str, Any]:
         """Vector info of a step of every sub-env (the fast path of `_vector_info`)."""
         n = self.num_envs
+        s = self._core.state
         info = {
-            "omega": self._omegas[:, -1].copy(),
-            "mesh_frequencies": self._omegas.copy(),
-            "delta_omega": self._delta[:, -1].copy(),
-            "delta_xi": self._dxi.copy(),
-            "dispersion": self._d.copy(),
-            "effort": self._effort.copy(),
-            "regime_hint": _HINTS[self._period],
-            "period": self._period.copy(),
-            "omega0": self._omega0.copy(),
-            "variance": self._variance.copy(),
-            "diverged": self._diverged.copy(),
+            "omega": s.omegas[:, -1].copy(),
+            "mesh_frequencies": s.omegas.copy(),
+            "delta_omega": s.delta[:, -1].copy(),
+            "delta_xi": s.dxi.copy(),
+            "dispersion": s.d.copy(),
+            "effort": s.effort.copy(),
+            "lyapunov_rate": s.rate.copy(),
+            "period": s.period.copy(),
+            "omega0": s.omega0.copy(),
+            "variance": s.variance.copy(),
+            "diverged": s.diverged.copy(),
+            "state": s.x.copy(),
         }
         info.update(zip(_STEP_MASK_KEYS, np.ones((len(_STEP_MASK_KEYS), n), dtype=np.bool_),
                         strict=True))
@@ -587,7 +423,7 @@ class HelicalGearVectorEnv(VectorEnv):
 
         return tuple(
             render_frame(rec, self.params, self.steps_per_period,
-                         title=f"HelicalGear-v0 env {i}  ω0={self._omega0[i]:.3f}")
+                         title=f"HelicalGear-v0 env {i}  ω0={self._core.state.omega0[i]:.3f}")
             for i, rec in enumerate(self._recorders)
         )
 
