@@ -7,19 +7,42 @@
 
 Episode i is ``env.reset(seed=S + i)``, so an evaluation is deterministic for its seed;
 the default seed (``agents._common.HELD_OUT_SEED``) is far from every training seed.
-Each episode records the state at the end of warm-up (the reset info), the mesh
-frequencies Ω_k actually applied and the added damping Δξ_k of every period. From
-those, ``gear_env.analysis.finite_time_lyapunov`` follows a twin trajectory under the
-same noise and the same actions over the controlled part of the episode; its exponent
-λ is the episode's ``lyapunov``, and the episode counts as regular when λ < 0.
+
+**Closed loop.** The exponent that decides "regular" is that of the closed loop: right
+after reset a twin *env* is forked (``copy.deepcopy``, so it shares the Δω stream
+through its ``EnvState``), its 14-state is displaced by ``CLOSED_LOOP_D0`` along
+(1, ..., 1)/√14, and the same agent (a deep copy of it, for agents with state) acts
+on the twin's own observations. After every step the separation of the closed-loop
+state is measured in the 14 states, and the twin's closed-loop state (the 14 states, the
+window of Poincaré points the observation is made of, and the last action) is
+renormalised back to distance ``CLOSED_LOOP_D0`` along it (Benettin's method), its
+observation recomputed from the renormalised window; ``closed_loop_lyapunov`` = Σ log(d_k / d0) / Σ τ_k, τ in
+nondimensional time. It does not saturate: the separation never exceeds one step's
+growth from d0. An episode is regular when it is < 0 (``regular_fraction``).
+
+**Open loop** (as before this version): ``gear_env.analysis.finite_time_lyapunov``
+follows a twin trajectory under the recorded Ω_k and Δξ_k (the agent's actions replayed
+on it) from the state at the end of warm-up: ``open_loop_lyapunov`` and
+``open_loop_regular_fraction``. For an agent whose action does not depend on the
+observation both exponents agree; for a feedback law that holds an unstable orbit the
+open-loop one is positive and the closed-loop one is not.
+
+**Physical KPIs** per episode, from every RK4 step of the controlled periods (the
+env's step core with ``record_kpis``): ``dte_rms`` (RMS of x13 about its mean, the
+dynamic transmission error), ``contact_loss`` (fraction of time with |x13| <= b),
+``backside_impacts`` (fraction with x13 < -b) and ``peak_mesh_force`` (max |k71 κ f(x13)
++ 2 (ξ71 + Δξ) x14|).
 
 With ``--json`` the last line of stdout is one JSON object::
 
-    {"mean_return", "std_return", "regular_fraction", "mean_lyapunov", "mean_effort",
-     "mean_dispersion", "episodes", ...}
+    {"mean_return", "std_return", "regular_fraction", "mean_lyapunov",
+     "open_loop_regular_fraction", "mean_open_loop_lyapunov", "mean_effort",
+     "mean_dispersion", "mean_dte_rms", "mean_contact_loss", "mean_backside_impacts",
+     "mean_peak_mesh_force", "episodes", ...}
 
-``mean_effort`` is the mean of the env's ``info["effort"]`` over all steps,
-``mean_dispersion`` the mean of ``info["dispersion"]``.
+``mean_lyapunov`` is the mean closed-loop exponent; ``mean_effort`` the mean of the
+env's ``info["effort"]`` over all steps, ``mean_dispersion`` that of
+``info["dispersion"]``.
 """
 
 from __future__ import annotations
@@ -51,10 +74,25 @@ JSON_KEYS = (
     "std_return",
     "regular_fraction",
     "mean_lyapunov",
+    "open_loop_regular_fraction",
+    "mean_open_loop_lyapunov",
     "mean_effort",
     "mean_dispersion",
+    "mean_dte_rms",
+    "mean_contact_loss",
+    "mean_backside_impacts",
+    "mean_peak_mesh_force",
     "episodes",
 )
+KPI_KEYS = ("dte_rms", "contact_loss", "backside_impacts", "peak_mesh_force")
+# Initial and renormalised closed-loop separation. The observation is float32 (relative
+# resolution 6e-8, entries O(1) at scale 1/0.5 per half backlash), so a displacement of
+# the analysis' 1e-8 would mostly not reach the agent and the closed loop would read as
+# the open loop; 1e-5 moves the observed points by ~2e-5, 300 float32 quanta, and is
+# still deep in the linear regime (tests/test_agents_evaluate.py: for constant actions
+# the closed-loop exponent equals the open-loop one of finite_time_lyapunov at d0 1e-8
+# to a few 1e-4).
+CLOSED_LOOP_D0 = 1e-5
 
 
 class SB3Agent:
@@ -157,11 +195,16 @@ class Episode:
         seed: Its reset seed.
         ret: Undiscounted return.
         length: Steps.
-        lyapunov: Finite-time largest exponent of the controlled part (twin trajectory,
-            same noise, same actions), per unit nondimensional time; NaN if it diverged.
+        closed_loop_lyapunov: Finite-time largest exponent of the closed loop (twin env,
+            same agent on its own observations, Benettin renormalisation), per unit
+            nondimensional time; NaN if the episode diverged.
+        open_loop_lyapunov: The same for the recorded Ω_k and Δξ_k replayed on a twin
+            trajectory (``finite_time_lyapunov``); NaN if it diverged.
         effort: Mean of ``info["effort"]``.
         dispersion: Mean of ``info["dispersion"]``.
         diverged: Whether the env terminated on divergence.
+        kpis: ``dte_rms``, ``contact_loss``, ``backside_impacts``, ``peak_mesh_force``
+            of the controlled periods (see the module docstring).
         x0: (14,) state at the end of warm-up.
         omegas: (P,) applied Ω_k.
         delta_xi: (P,) added damping per period.
@@ -173,16 +216,29 @@ class Episode:
     seed: int
     ret: float
     length: int
-    lyapunov: float
+    closed_loop_lyapunov: float
+    open_loop_lyapunov: float
     effort: float
     dispersion: float
     diverged: bool
+    kpis: Mapping[str, float]
     x0: np.ndarray
     omegas: np.ndarray
     delta_xi: np.ndarray
     omega0: np.ndarray
     delta_omega: np.ndarray
     actions: np.ndarray
+
+    @property
+    def lyapunov(self) -> float:
+        """The exponent that decides "regular": the closed-loop one."""
+        return self.closed_loop_lyapunov
+
+
+def _mean_finite(values) -> float | None:
+    arr = np.array([x for x in values if x is not None], dtype=np.float64)
+    arr = arr[np.isfinite(arr)]
+    return float(arr.mean()) if arr.size else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,10 +248,15 @@ class EvaluationResult:
     Attributes:
         mean_return: Mean undiscounted return.
         std_return: Its standard deviation (population).
-        regular_fraction: Fraction of episodes with λ < 0.
-        mean_lyapunov: Mean λ over the episodes that did not diverge (None if all did).
+        regular_fraction: Fraction of episodes with closed-loop λ < 0.
+        mean_lyapunov: Mean closed-loop λ over the episodes that did not diverge (None
+            if all did).
+        open_loop_regular_fraction: Fraction with open-loop λ < 0 (the replayed
+            actions; the protocol before the closed loop).
+        mean_open_loop_lyapunov: Mean open-loop λ.
         mean_effort: Mean of the env's effort term over all steps.
         mean_dispersion: Mean of the env's dispersion over all steps.
+        mean_kpis: Means over the episodes of the physical KPIs (None if none finite).
         episodes: Number of episodes.
         seed: Seed of the first episode.
         agent: The agent's description.
@@ -206,8 +267,11 @@ class EvaluationResult:
     std_return: float
     regular_fraction: float
     mean_lyapunov: float | None
+    open_loop_regular_fraction: float
+    mean_open_loop_lyapunov: float | None
     mean_effort: float
     mean_dispersion: float
+    mean_kpis: Mapping[str, float | None]
     episodes: int
     seed: int
     agent: Mapping[str, Any]
@@ -215,19 +279,32 @@ class EvaluationResult:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON summary (``JSON_KEYS`` first, then seed, agent and per-episode λ)."""
-        return {
+
+        def finite(x):
+            return None if x is None or not math.isfinite(x) else float(x)
+
+        out = {
             "mean_return": self.mean_return,
             "std_return": self.std_return,
             "regular_fraction": self.regular_fraction,
             "mean_lyapunov": self.mean_lyapunov,
+            "open_loop_regular_fraction": self.open_loop_regular_fraction,
+            "mean_open_loop_lyapunov": self.mean_open_loop_lyapunov,
             "mean_effort": self.mean_effort,
             "mean_dispersion": self.mean_dispersion,
+        }
+        for key in KPI_KEYS:
+            out[f"mean_{key}"] = self.mean_kpis[key]
+        out.update({
             "episodes": self.episodes,
             "seed": self.seed,
             "agent": dict(self.agent),
-            "lyapunov": [None if math.isnan(e.lyapunov) else e.lyapunov for e in self.per_episode],
+            "lyapunov": [finite(e.closed_loop_lyapunov) for e in self.per_episode],
+            "closed_loop_lyapunov": [finite(e.closed_loop_lyapunov) for e in self.per_episode],
+            "open_loop_lyapunov": [finite(e.open_loop_lyapunov) for e in self.per_episode],
             "diverged": sum(e.diverged for e in self.per_episode),
-        }
+        })
+        return out
 
 
 def _reset_agent(agent, seed: int, reset_info: Mapping[str, Any]) -> None:
@@ -237,48 +314,147 @@ def _reset_agent(agent, seed: int, reset_info: Mapping[str, Any]) -> None:
         agent.on_reset(reset_info)
 
 
+class ClosedLoopTwin:
+    """A twin env beside an episode, for the closed-loop finite-time exponent.
+
+    Args:
+        env: The evaluation env, just reset (its wrappers are copied too).
+        agent: The agent; a deep copy acts on the twin unless it is stateless
+            (``SB3Agent``).
+        d0: Separation (``CLOSED_LOOP_D0``).
+    """
+
+    def __init__(self, env, agent, d0: float = CLOSED_LOOP_D0):
+        import copy
+
+        u = env.unwrapped
+        self.env = copy.deepcopy(env)
+        self.u = self.env.unwrapped
+        self.u.record_kpis = False
+        self.agent = agent if isinstance(agent, SB3Agent) else copy.deepcopy(agent)
+        self.d0 = float(d0)
+        s = self.u.get_state()
+        s.x[0] += self.d0 / math.sqrt(s.x.shape[1])
+        self.u.set_state(s)
+        self.obs = s.obs[0].copy()
+        self.cfg = u.config
+        self.log_growth = 0.0
+        self.tau = 0.0
+        self.ok = True
+
+    def step(self, action, main_state, main_tau: float) -> None:
+        """Step the twin under ``action`` and renormalise it against ``main_state``."""
+        from gear_env.envs import _common as cm
+
+        _, _, terminated, _, _ = self.env.step(action)
+        s = self.u.get_state()
+        # The distance is that of the 14 states; the window and the last action (the
+        # rest of the closed-loop state) are renormalised by the same factor, so the
+        # separation stays one tangent vector of the whole closed loop, and for an
+        # action that ignores the observation the numbers are exactly the open loop's.
+        diff = s.x[0] - main_state.x[0]
+        dist = float(np.sqrt(np.dot(diff, diff)))
+        if terminated or not math.isfinite(dist):
+            self.ok = False
+            return
+        self.tau += main_tau
+        if dist == 0.0:
+            # Below float resolution: the twin merged with the main trajectory (a very
+            # stable closed loop); restart the separation, counting a contraction to 0
+            # as the smallest representable growth.
+            self.log_growth += math.log(np.finfo(np.float64).tiny)
+            s.x[0] = main_state.x[0] + self.d0 / math.sqrt(s.x.shape[1])
+            s.win[0] = main_state.win[0]
+            s.a[0] = main_state.a[0]
+        else:
+            self.log_growth += math.log(dist / self.d0)
+            f = self.d0 / dist
+            s.x[0] = main_state.x[0] + (s.x[0] - main_state.x[0]) * f
+            s.win[0] = main_state.win[0] + (s.win[0] - main_state.win[0]) * f
+            s.a[0] = main_state.a[0] + (s.a[0] - main_state.a[0]) * f
+        cm.reobserve(self.cfg, s)
+        self.u.set_state(s)
+        self.obs = s.obs[0].copy()
+
+    @property
+    def exponent(self) -> float:
+        """Σ log(d_k / d0) / Σ τ_k (NaN if the twin diverged or no step was made)."""
+        if not self.ok or self.tau <= 0.0:
+            return math.nan
+        return self.log_growth / self.tau
+
+
+def _predict_pair(agent, twin_agent, obs, twin_obs, deterministic):
+    """Actions of the agent and its twin; a stochastic policy draws the same noise."""
+    if deterministic or not isinstance(agent, SB3Agent):
+        a, _ = agent.predict(obs, deterministic=deterministic)
+        b, _ = twin_agent.predict(twin_obs, deterministic=deterministic)
+        return a, b
+    import torch
+
+    rng = torch.get_rng_state()
+    a, _ = agent.predict(obs, deterministic=False)
+    after = torch.get_rng_state()
+    torch.set_rng_state(rng)
+    b, _ = twin_agent.predict(twin_obs, deterministic=False)
+    torch.set_rng_state(after)
+    return a, b
+
+
 def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode:
     """Roll one episode of ``agent`` in ``env`` from ``reset(seed=seed)`` and score it."""
     from gear_env.analysis.lyapunov import finite_time_lyapunov
 
     u = env.unwrapped
+    u.record_kpis = True
     obs, info = env.reset(seed=seed)
     _reset_agent(agent, seed, info)
+    twin = ClosedLoopTwin(env, agent)
     x0 = np.array(info["state"], dtype=np.float64)
     ret, length, diverged = 0.0, 0, False
     omegas, dxis, om0, dom, efforts, disps, actions = [], [], [], [], [], [], []
     ppstep = int(u.periods_per_step)
-    while True:
-        action, _ = agent.predict(obs, deterministic=deterministic)
-        obs, reward, terminated, truncated, info = env.step(action)
-        ret += float(reward)
-        length += 1
-        actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
-        omegas.append(np.asarray(info["mesh_frequencies"], dtype=np.float64).reshape(-1))
-        dxis.append(np.broadcast_to(np.asarray(info["delta_xi"], dtype=np.float64).reshape(-1),
-                                    (ppstep,)))
-        om0.append(np.broadcast_to(np.asarray(info["omega0"], dtype=np.float64).reshape(-1),
-                                   (ppstep,)))
-        dom.append(np.asarray(info["delta_omega"], dtype=np.float64).reshape(-1))
-        efforts.append(float(info["effort"]))
-        disps.append(float(info["dispersion"]))
-        if terminated or truncated:
-            diverged = bool(info.get("diverged", False))
-            break
+    try:
+        while True:
+            action, twin_action = _predict_pair(agent, twin.agent, obs, twin.obs,
+                                                deterministic)
+            obs, reward, terminated, truncated, info = env.step(action)
+            ret += float(reward)
+            length += 1
+            mf = np.asarray(info["mesh_frequencies"], dtype=np.float64).reshape(-1)
+            if twin.ok and not terminated:
+                twin.step(twin_action, u.get_state(), float(np.sum(2.0 * np.pi / mf)))
+            actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
+            omegas.append(mf)
+            dxis.append(np.broadcast_to(np.asarray(info["delta_xi"], dtype=np.float64)
+                                        .reshape(-1), (ppstep,)))
+            om0.append(np.broadcast_to(np.asarray(info["omega0"], dtype=np.float64)
+                                       .reshape(-1), (ppstep,)))
+            dom.append(np.asarray(info["delta_omega"], dtype=np.float64).reshape(-1))
+            efforts.append(float(info["effort"]))
+            disps.append(float(info["dispersion"]))
+            if terminated or truncated:
+                diverged = bool(info.get("diverged", False))
+                break
+        kpis = u.kpis()
+    finally:
+        u.record_kpis = False
     om = np.concatenate(omegas)
     dxi = np.concatenate(dxis)
     if diverged:
-        lam = math.nan
+        lam_open = lam_closed = math.nan
     else:
-        lam = finite_time_lyapunov(
+        lam_open = finite_time_lyapunov(
             x0, om, params=u.params, steps_per_period=int(u.steps_per_period),
             delta_xi=dxi if np.any(dxi > 0) else None,
         )
+        lam_closed = twin.exponent
     return Episode(
-        seed=seed, ret=ret, length=length, lyapunov=float(lam),
-        effort=float(np.mean(efforts)), dispersion=float(np.mean(disps)), diverged=diverged,
-        x0=x0, omegas=om, delta_xi=dxi, omega0=np.concatenate(om0),
-        delta_omega=np.concatenate(dom), actions=np.array(actions),
+        seed=seed, ret=ret, length=length, closed_loop_lyapunov=float(lam_closed),
+        open_loop_lyapunov=float(lam_open), effort=float(np.mean(efforts)),
+        dispersion=float(np.mean(disps)), diverged=diverged, kpis=kpis, x0=x0, omegas=om,
+        delta_xi=dxi, omega0=np.concatenate(om0), delta_omega=np.concatenate(dom),
+        actions=np.array(actions),
     )
 
 
@@ -293,7 +469,7 @@ def evaluate(
     deterministic: bool = True,
     progress: bool = False,
 ) -> EvaluationResult:
-    """Score ``agent`` over ``episodes`` seeded episodes.
+    """Score ``agent`` over ``episodes`` seeded episodes, in the closed loop.
 
     ``evaluate(agent; env=None, env_id, env_kwargs, episodes=10, seed=HELD_OUT_SEED)
     -> EvaluationResult``
@@ -301,7 +477,8 @@ def evaluate(
     Args:
         agent: Anything with SB3's ``predict``; a controller name or ``sb3:DIR`` string
             is built with :func:`parse_agent`.
-        env: An env to use; built from ``env_id`` and ``env_kwargs`` if None.
+        env: An env to use; built from ``env_id`` and ``env_kwargs`` if None. It must
+            be a gear env (``env.unwrapped`` with ``get_state``/``set_state``).
         env_id: Gymnasium id.
         env_kwargs: Env keywords.
         episodes: Number of episodes; episode i uses seed ``seed + i``.
@@ -327,16 +504,20 @@ def evaluate(
     if own_env:
         env.close()
     rets = np.array([e.ret for e in eps])
-    lams = np.array([e.lyapunov for e in eps])
-    finite = lams[np.isfinite(lams)]
+    closed = [e.closed_loop_lyapunov for e in eps]
+    opened = [e.open_loop_lyapunov for e in eps]
     describe = agent.describe() if hasattr(agent, "describe") else {"name": type(agent).__name__}
     return EvaluationResult(
         mean_return=float(rets.mean()),
         std_return=float(rets.std()),
-        regular_fraction=float(np.mean([np.isfinite(x) and x < 0.0 for x in lams])),
-        mean_lyapunov=float(finite.mean()) if finite.size else None,
+        regular_fraction=float(np.mean([math.isfinite(x) and x < 0.0 for x in closed])),
+        mean_lyapunov=_mean_finite(closed),
+        open_loop_regular_fraction=float(np.mean([math.isfinite(x) and x < 0.0
+                                                  for x in opened])),
+        mean_open_loop_lyapunov=_mean_finite(opened),
         mean_effort=float(np.mean([e.effort for e in eps])),
         mean_dispersion=float(np.mean([e.dispersion for e in eps])),
+        mean_kpis={k: _mean_finite([e.kpis[k] for e in eps]) for k in KPI_KEYS},
         episodes=episodes,
         seed=seed,
         agent=describe,
@@ -478,7 +659,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(summary))
     else:
         for key in JSON_KEYS:
-            print(f"{key:>17}: {summary[key]}")
+            print(f"{key:>26}: {summary[key]}")
     return 0
 
 

@@ -345,7 +345,7 @@ def sample_episode(
         return (float(rng.uniform(lo, hi)) if hi > lo else lo), variance
     if "omega0" in options and not isinstance(spec, str):
         for j, w in enumerate(spec if isinstance(spec, tuple) else (spec,)):
-            _omega_in_range(f"options['omega0']" + (f"[{j}]" if isinstance(spec, tuple) else ""),
+            _omega_in_range("options['omega0']" + (f"[{j}]" if isinstance(spec, tuple) else ""),
                             w, cfg.steps_per_period)
     if isinstance(spec, tuple):
         return float(rng.uniform(spec[0], spec[1])), variance
@@ -970,6 +970,23 @@ class Core:
         var = max(k[KPI_S2] / big_t - mean * mean, 0.0)
         return {"dte_rms": math.sqrt(var), "contact_loss": k[KPI_LOSS] / big_t,
                 "backside_impacts": k[KPI_BACK] / big_t, "peak_mesh_force": float(k[KPI_PEAK])}
+
+
+def reobserve(cfg: EnvConfig, state: EnvState) -> None:
+    """Recompute every env's observation, D and period from its window (in place).
+
+    For a state whose window or last action was edited (e.g. a renormalised twin in a
+    closed-loop Lyapunov exponent, `agents.evaluate`): `_post` with no new points.
+    """
+    none = np.empty((0, dyn.N_STATE))
+    ratios = np.zeros(MAX_PERIOD)
+    for i in range(state.num_envs):
+        d, period, _ = _post(
+            none, state.win[i], state.obs[i], state.a[i], state.omega0_n[i], cfg.history,
+            cfg.dispersion_window, MAX_PERIOD, FLOOR, HINT_TOL, OBS_CENTER[0],
+            OBS_CENTER[1], OBS_SCALE[0], OBS_SCALE[1], ratios,
+        )
+        state.d[i], state.period[i] = d, period
 
 
 def omega0_obs(omega0: float) -> float:
