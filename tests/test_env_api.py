@@ -250,15 +250,26 @@ def test_render_rgb_array_shape_and_dtype():
     assert "rgb_array" in env.metadata["render_modes"] and env.metadata["render_fps"] > 0
 
 
-def test_render_human_under_agg_returns_none():
+def test_render_human_draws_the_rgb_frame_into_a_readable_canvas():
     import matplotlib
 
     matplotlib.use("Agg")
     env = HelicalGearEnv(render_mode="human", warmup_periods=5)
-    env.reset(seed=0)
-    _, _, _, _, _ = env.step(np.zeros(1))
+    twin = HelicalGearEnv(render_mode="rgb_array", warmup_periods=5)
+    for e in (env, twin):
+        e.reset(seed=0)
+        e.step(np.zeros(1))
     assert env.render() is None
+    # Read the window back: its image is the rgb_array frame of the same episode, and the
+    # rendered canvas is not blank.
+    frame = twin.render()
+    np.testing.assert_array_equal(np.asarray(env.viewer._image.get_array()), frame)
+    canvas = env.viewer._fig.canvas
+    canvas.draw()
+    shown = np.asarray(canvas.buffer_rgba())[..., :3]
+    assert shown.std() > 10
     env.close()
+    assert env.viewer is None
 
 
 def test_importing_envs_does_not_import_matplotlib():
