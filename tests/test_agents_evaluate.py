@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import gear_env  # noqa: F401
+from gear_env import dynamics as dyn
 from agents.controllers import EnvInfo, make_controller
 from agents.evaluate import JSON_KEYS, evaluate, main
 
@@ -30,7 +31,9 @@ def test_json_last_line_schema(capsys):
     for key in JSON_KEYS:
         assert key in summary, key
     for key in ("mean_return", "std_return", "regular_fraction", "mean_effort",
-                "mean_dispersion", "mean_lyapunov"):
+                "mean_dispersion", "mean_lyapunov", "open_loop_regular_fraction",
+                "mean_open_loop_lyapunov", "mean_dte_rms", "mean_contact_loss",
+                "mean_backside_impacts", "mean_peak_mesh_force"):
         assert isinstance(summary[key], float) and math.isfinite(summary[key]), key
     assert summary["episodes"] == 2 and summary["seed"] == 7
     assert 0.0 <= summary["regular_fraction"] <= 1.0
@@ -49,10 +52,13 @@ def test_evaluation_is_deterministic_and_lyapunov_matches_the_analysis():
     assert a.to_dict() == b.to_dict()
     ep = a.per_episode[0]
     assert ep.omegas.shape == (40,) and ep.delta_xi.shape == (40,) and ep.length == 40
-    # The twin trajectory sees the recorded Ω_k and Δξ_k: recompute it independently.
+    # The open-loop twin sees the recorded Ω_k and Δξ_k: recompute it independently.
     lam = finite_time_lyapunov(ep.x0, ep.omegas, params=info.params, steps_per_period=128,
                                delta_xi=ep.delta_xi)
-    assert ep.lyapunov == lam
+    assert ep.open_loop_lyapunov == lam
+    # The random controller ignores the observation: the closed loop is the open loop
+    # (up to the closed loop's larger d0 = 1e-5 in a piecewise-linear model).
+    assert ep.closed_loop_lyapunov == pytest.approx(lam, rel=1e-3)
     # The recorded frequencies are the env's: ω0 (1 + 0.05 a) + Δω.
     np.testing.assert_allclose(ep.omegas, ep.omega0 * (1 + 0.05 * np.clip(ep.actions[:, 0], -1, 1))
                                + ep.delta_omega, rtol=0, atol=1e-12)
@@ -88,3 +94,109 @@ def test_cli_bad_input_is_one_line_and_exit_2(args, needle, capsys):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], err
     assert out == ""
+
+
+def _direct_closed_loop_exponent(env, agent, seed, steps, d0):
+    """Truth: two closed loops from states d0 apart, never renormalised (short horizon)."""
+    import copy
+
+    obs, _ = env.reset(seed=seed)
+    twin = copy.deepcopy(env)
+    s = twin.unwrapped.get_state()
+    s.x[0] += d0 / math.sqrt(14)
+    twin.unwrapped.set_state(s)
+    obs2, agent2, tau = s.obs[0].copy(), copy.deepcopy(agent), 0.0
+    for _ in range(steps):
+        a, _ = agent.predict(obs)
+        b, _ = agent2.predict(obs2)
+        obs, _, _, _, info = env.step(a)
+        obs2, *_ = twin.step(b)
+        tau += float(np.sum(2 * np.pi / info["mesh_frequencies"]))
+    d = np.linalg.norm(twin.unwrapped.state - env.unwrapped.state)
+    return math.log(d / d0) / tau
+
+
+def test_closed_loop_equals_open_loop_for_a_constant_action():
+    env = gym.make(ENV_ID, warmup_periods=50, max_episode_steps=120)
+    agent = make_controller("constant", EnvInfo.from_env(env), action=[-0.35])
+    res = evaluate(agent, env=env, episodes=3, seed=1000)
+    for ep in res.per_episode:
+        assert ep.closed_loop_lyapunov == pytest.approx(ep.open_loop_lyapunov, rel=1e-5)
+    assert res.regular_fraction == res.open_loop_regular_fraction
+
+
+def test_closed_loop_exponent_of_a_feedback_law_is_the_true_one():
+    # Delayed feedback K = 6, p = 1 at the default chaotic point: the action follows the
+    # observation, so replaying it open loop (finite_time_lyapunov) measures another
+    # system. The truth is the direct growth of a d0 displacement between two closed
+    # loops over 30 steps (measured: closed 0.00431, direct 0.00431, open 0.00573).
+    env = gym.make(ENV_ID, max_episode_steps=30)
+    agent = make_controller("delayed-feedback", EnvInfo.from_env(env), gain=6.0, delay=1)
+    ep = evaluate(agent, env=env, episodes=1, seed=5).per_episode[0]
+    truth = _direct_closed_loop_exponent(env, agent, 5, 30, 1e-5)
+    assert ep.closed_loop_lyapunov == pytest.approx(truth, abs=2e-5)
+    assert abs(ep.open_loop_lyapunov - truth) > 5e-4
+
+
+def test_kpis_of_free_flight_and_static_contact():
+    from gear_env.envs import HelicalGearEnv
+
+    # Free flight: no load, no excitation, teeth apart at the zero state -> it stays there.
+    env = HelicalGearEnv(variance=0.0, mu=0.0, warmup_periods=1)
+    env.reset(seed=0)
+    s = env.get_state()
+    s.coef[:, dyn.C_FAT] = 0.0
+    s.coef[:, dyn.C_FM] = 0.0
+    s.x[:] = 0.0
+    env.set_state(s)
+    env.record_kpis = True
+    for _ in range(5):
+        env.step(np.zeros(1))
+    k = env.kpis()
+    assert k == {"dte_rms": 0.0, "contact_loss": 1.0, "backside_impacts": 0.0,
+                 "peak_mesh_force": 0.0}
+    # Static deflection: the static load f_m alone, settled -> always in contact, F = f_m.
+    env = HelicalGearEnv(variance=0.0, mu=0.0, warmup_periods=1)
+    env.reset(seed=0)
+    s = env.get_state()
+    s.coef[:, dyn.C_FAT] = 0.0
+    env.set_state(s)
+    for _ in range(1500):  # let the damped transient die out (ξ ~ 0.02 - 0.1)
+        env.step(np.zeros(1))
+    env.record_kpis = True
+    for _ in range(5):
+        env.step(np.zeros(1))
+    k = env.kpis()
+    c = env.params.pack()
+    assert k["contact_loss"] == 0.0 and k["backside_impacts"] == 0.0
+    assert k["dte_rms"] < 1e-9
+    assert k["peak_mesh_force"] == pytest.approx(c[dyn.C_FM], rel=1e-6)
+
+
+def test_kpis_equal_those_of_the_kernel_time_history():
+    from gear_env.envs import HelicalGearEnv
+
+    env = HelicalGearEnv(warmup_periods=50)
+    env.reset(seed=1)
+    x0 = env.state
+    env.record_kpis = True
+    om = []
+    for a in np.linspace(-1, 1, 12):
+        _, _, _, _, info = env.step(np.array([a]))
+        om.append(info["mesh_frequencies"][0])
+    k = env.kpis()
+    tau, xs = dyn.time_history(x0, np.array(om), params=env.params, steps_per_period=128)
+    np.testing.assert_array_equal(xs[-1], env.state)
+    h = np.diff(tau)
+    x13, x14 = xs[1:, dyn.X13], xs[1:, dyn.X14]
+    b = env.params.b
+    assert k["contact_loss"] == pytest.approx(np.sum(h * (np.abs(x13) <= b)) / tau[-1])
+    assert k["backside_impacts"] == pytest.approx(np.sum(h * (x13 < -b)) / tau[-1])
+    mean = np.sum(h * x13) / tau[-1]
+    assert k["dte_rms"] == pytest.approx(np.sqrt(np.sum(h * (x13 - mean) ** 2) / tau[-1]),
+                                         rel=1e-9)
+    f = np.where(x13 > b, x13 - b, np.where(x13 < -b, x13 + b, 0.0))
+    c = env.params.pack()
+    force = c[dyn.C_K1 + 6] * f + 2 * c[dyn.C_XI1 + 6] * x14  # κ = 1: "constant" stiffness
+    assert k["peak_mesh_force"] == pytest.approx(np.max(np.abs(force)), rel=1e-12)
+    assert 0.0 < k["contact_loss"] < 1.0

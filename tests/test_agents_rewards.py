@@ -49,3 +49,32 @@ def test_bad_weights_are_rejected():
     base = make_sb3_vec_env(1, seed=0, info_keys=INFO_KEYS, warmup_periods=5)
     with pytest.raises(ValueError, match="lyapunov_weight"):
         LyapunovReward(base, lyapunov_weight=-1.0)
+
+
+def test_env_option_reward_lyapunov_equals_the_wrapper():
+    # The same shaping, now inside the env's step core: any client gets it.
+    steps = 40
+    kw = {"warmup_periods": 30, "max_episode_steps": steps}
+    wrapped = LyapunovReward(make_sb3_vec_env(2, seed=3, info_keys=INFO_KEYS, **kw))
+    native = make_sb3_vec_env(2, seed=3, info_keys=INFO_KEYS, reward="lyapunov", **kw)
+    wrapped.reset()
+    native.reset()
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps + 5, 2, 1)).astype(np.float32)
+    for t, a in enumerate(acts):  # across the time limit: the twins restart with the reset
+        _, r1, d1, i1 = wrapped.step(a)
+        _, r2, d2, i2 = native.step(a)
+        np.testing.assert_array_equal(d1, d2)
+        np.testing.assert_allclose(r2, r1, rtol=1e-6, atol=1e-7)  # float32 rewards
+        np.testing.assert_allclose([i["lyapunov_rate"] for i in i2] if "lyapunov_rate" in i2[0]
+                                   else wrapped.last_rates, wrapped.last_rates, rtol=1e-9)
+
+
+def test_single_env_lyapunov_reward_is_documented_shaping():
+    from gear_env.envs import HelicalGearEnv
+
+    env = HelicalGearEnv(reward="lyapunov", lyapunov_weight=2.0, warmup_periods=20)
+    env.reset(seed=0)
+    for _ in range(5):
+        _, r, _, _, info = env.step(np.array([0.3]))
+        assert r == -info["dispersion"] - 0.01 * info["effort"] - 2.0 * info["lyapunov_rate"]
+        assert -2.0 <= info["lyapunov_rate"] <= 2.0 and info["lyapunov_rate"] != 0.0

@@ -1,0 +1,23 @@
+"""TorchRL: the registered env passes check_env_specs as a 4-env GymEnv (issue 11)."""
+
+from __future__ import annotations
+
+import pytest
+
+torchrl_envs = pytest.importorskip("torchrl.envs")
+pytest.importorskip("torchrl.envs.libs.gym")
+
+import gear_env  # noqa: E402, F401
+
+
+def test_torchrl_gymenv_num_envs_4_passes_check_env_specs():
+    from torchrl.envs.libs.gym import GymEnv
+    from torchrl.envs.utils import check_env_specs
+
+    # "module:id" makes the AsyncVectorEnv workers import gear_env (which registers it).
+    env = GymEnv("gear_env:gear_env/HelicalGear-v0", num_envs=4, warmup_periods=10)
+    check_env_specs(env)
+    td = env.rollout(3)
+    assert td.batch_size == (4, 3)
+    assert "period" in td["next"].keys() and "dispersion" in td["next"].keys()
+    env.close()
