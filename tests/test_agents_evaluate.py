@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import gear_env  # noqa: F401
-from gear_env import dynamics as dyn
 from agents.controllers import EnvInfo, make_controller
 from agents.evaluate import JSON_KEYS, evaluate, main
+from gear_env import dynamics as dyn
 
 ENV_ID = "gear_env/HelicalGear-v0"
 

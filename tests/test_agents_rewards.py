@@ -56,17 +56,19 @@ def test_env_option_reward_lyapunov_equals_the_wrapper():
     steps = 40
     kw = {"warmup_periods": 30, "max_episode_steps": steps}
     wrapped = LyapunovReward(make_sb3_vec_env(2, seed=3, info_keys=INFO_KEYS, **kw))
-    native = make_sb3_vec_env(2, seed=3, info_keys=INFO_KEYS, reward="lyapunov", **kw)
+    native = make_sb3_vec_env(2, seed=3, info_keys=(*INFO_KEYS, "lyapunov_rate"),
+                              reward="lyapunov", **kw)
     wrapped.reset()
     native.reset()
     acts = np.random.default_rng(0).uniform(-1, 1, (steps + 5, 2, 1)).astype(np.float32)
-    for t, a in enumerate(acts):  # across the time limit: the twins restart with the reset
-        _, r1, d1, i1 = wrapped.step(a)
+    for a in acts:  # across the time limit: the twins restart with the reset
+        _, r1, d1, _ = wrapped.step(a)
         _, r2, d2, i2 = native.step(a)
         np.testing.assert_array_equal(d1, d2)
         np.testing.assert_allclose(r2, r1, rtol=1e-6, atol=1e-7)  # float32 rewards
-        np.testing.assert_allclose([i["lyapunov_rate"] for i in i2] if "lyapunov_rate" in i2[0]
-                                   else wrapped.last_rates, wrapped.last_rates, rtol=1e-9)
+        # The rates agree to rounding (np.linalg.norm vs the core's sum of squares).
+        np.testing.assert_allclose([i["lyapunov_rate"] for i in i2], wrapped.last_rates,
+                                   rtol=1e-9, atol=1e-12)
 
 
 def test_single_env_lyapunov_reward_is_documented_shaping():
