@@ -20,6 +20,11 @@ periods): maximising it minimises the finite-time exponent that ``agents.evaluat
 reports, at the env's effort cost. Only training uses it; every evaluation scores the
 env's own reward.
 
+The same shaping is the env option ``reward="lyapunov"`` (computed in the env's step
+core, so CleanRL, TorchRL or RLlib get it too; ``tests/test_agents_rewards.py`` checks
+that both give the same rewards). Train with it from ``train.py`` with
+``--env-kwargs reward=lyapunov``; this wrapper stays for SB3 runs that already use it.
+
 It works over the native adapter (``gear_env.envs.sb3``, info keys
 ``mesh_frequencies`` and ``delta_xi``) and over SB3's ``DummyVecEnv`` of single envs
 (what ``rl_zoo3 train`` builds), since both expose ``state``, ``params`` and

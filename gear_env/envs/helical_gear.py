@@ -70,7 +70,7 @@ class HelicalGearEnv(gym.Env):
     | 2j, j = 0..K-1   | (x13_j - 0.75) / 0.5, Poincaré point j (oldest 1st) | -5   | 5   |
     | 2j + 1           | (x14_j - 0.15) / 0.5                                | -5   | 5   |
     | 2K .. 2K + n - 1 | the last (clipped) action                           | -1   | 1   |
-    | 2K + n           | ω0 normalised: (ω0 - 1) / 1, clipped                | -1   | 1   |
+    | 2K + n           | ω0 normalised: (ω0 - 1) / 1 (ω0 ≤ 2 is accepted)    | -1   | 1   |
     | 2K + n + 1       | dispersion D of the last ``dispersion_window`` pts  | 0    | 1   |
 
     The centre and scale of (x13, x14) were measured with this model over ω = 0.2 - 2.5
@@ -79,7 +79,7 @@ class HelicalGearEnv(gym.Env):
 
     ## Rewards
 
-    ``r = -min(D, 1) - effort_weight · effort``, where D is
+    ``reward="dispersion"`` (default): ``r = -min(D, 1) - effort_weight · effort``, where D is
     ``gear_env.analysis.indicators.dispersion`` (its defaults: max_period 16, floor η)
     of the raw (x13, x14) Poincaré points of the last ``dispersion_window`` (32)
     periods: 0 for a period-p orbit (p ≤ 16); at the default noise about 0.05 - 0.1
@@ -89,11 +89,21 @@ class HelicalGearEnv(gym.Env):
     damping action, so it lies in [0, 1] and no control costs 0. Hence
     ``-1 - effort_weight ≤ r ≤ 0``; 0 is a periodic gear at no control cost.
 
+    ``reward="lyapunov"`` (**privileged**: it uses the simulator's state, which no real
+    sensor gives; for training only, evaluation scores closed-loop exponents):
+    ``r - lyapunov_weight · clip(log(|y - x| / 1e-8), -2, 2)``, where a twin
+    ``y = x + 1e-8 (1, ..., 1)/√14`` (set at reset) is advanced under the same Ω_k and
+    Δξ and renormalised to 1e-8 after every step (Benettin), so the return is the
+    dispersion return minus ``lyapunov_weight`` · λ · elapsed τ. It is
+    ``agents.rewards.LyapunovReward`` (the SB3 wrapper) as an env option, for any
+    client; ``-1 - effort_weight - 2 lyapunov_weight ≤ r ≤ 2 lyapunov_weight``.
+
     ## Starting State
 
     All 14 states zero at θ = 0 (MODEL.md), then ``warmup_periods`` uncontrolled mesh
-    periods at ω0 with the noise on. The first observation is taken after the warm-up.
-    Points before the start count as the zero state.
+    periods at ω0 with the noise on (at least ``periods_per_step``, so that the first
+    info describes real periods). The first observation is taken after the warm-up.
+    Window points before the start count as the zero state.
 
     ## Episode End
 
@@ -104,14 +114,27 @@ class HelicalGearEnv(gym.Env):
 
     ## Info
 
-    ``omega`` (Ω of the step's last period), ``mesh_frequencies`` (Ω_k of all its
-    periods), ``delta_omega`` (Δω of the last period), ``delta_xi`` (added damping
-    applied), ``dispersion``, ``effort``, ``regime_hint`` ("period-p" or "aperiodic",
-    from ``best_period`` with tolerance 0.1), ``period`` (p, 0 if aperiodic), ``omega0``,
-    ``variance`` and ``diverged``. ``reset`` also gives ``state``, the 14 states at the
-    end of the warm-up; ``env.unwrapped.state`` is always a copy of the current state.
-    Together with ``mesh_frequencies`` and ``delta_xi`` they let a twin trajectory be
-    re-simulated with ``gear_env.dynamics`` exactly.
+    The same keys at reset and on every step, each a number, a boolean or a float64
+    array: ``omega`` (Ω of the step's last period), ``mesh_frequencies`` (Ω_k of all its
+    periods; at reset the last ``periods_per_step`` warm-up periods), ``delta_omega``
+    (Δω of the last period), ``delta_xi`` (added damping applied), ``dispersion``,
+    ``effort``, ``lyapunov_rate`` (the clipped twin rate of ``reward="lyapunov"``, else
+    0), ``period`` (p of ``best_period`` with tolerance 0.1 where D <= 0.1, 0 if
+    aperiodic), ``omega0``, ``variance``, ``diverged`` and ``state`` (the 14 states at
+    the end of the step). ``state``, ``mesh_frequencies`` and ``delta_xi`` let a twin
+    trajectory be re-simulated with ``gear_env.dynamics`` exactly.
+
+    ## State
+
+    ``env.unwrapped.get_state()`` returns an :class:`~gear_env.envs._common.EnvState`
+    (a deep copy of everything that fixes the episode's future: the 14 states, the
+    window of Poincaré points, the last action, the Δω stream read ahead and its
+    generator, the step counter, the episode's ω0, variance and packed model
+    coefficients); ``set_state(s)`` continues from it, in this env or in another one
+    built with the same arguments (even never reset). ``copy.deepcopy(env)`` is an
+    independent twin with the same future. ``env.unwrapped.record_kpis = True`` makes
+    the steps accumulate physical KPIs (``kpis()``: ``dte_rms``, ``contact_loss``,
+    ``backside_impacts``, ``peak_mesh_force``) over every RK4 step, bit-identically.
 
     ## Arguments
 
@@ -134,7 +157,15 @@ class HelicalGearEnv(gym.Env):
       ``run_up[0]`` to ``run_up[1]`` (default 0.5 → 1.6, the paper's sweep; a
       decreasing pair is a coast-down) over ``run_up_steps`` (256) steps and stays
       there; the warm-up runs at ``run_up[0]`` and ``omega0`` is not used.
+    - ``reward``: "dispersion" (default) or "lyapunov" (privileged, see Rewards);
+      ``lyapunov_weight`` (1).
     - ``render_mode``: None, "rgb_array" or "human".
+
+    Operating values are refused at construction outside the range where the model is
+    integrable: ω0 (and ``run_up``) in [2π · 1.44 / (2√2 N), 2] (RK4 stability on the
+    fastest linear mode, 0.025 at N = 128; 2 keeps the observed ω0 one-to-one),
+    ``mu`` ≤ 5, ``max_damping`` ≤ 20, ``variance`` ≤ 1 (measured integrable), at most
+    1e5 ``periods_per_step`` / ``warmup_periods`` and 65536 ``steps_per_period``.
 
     ``reset(seed=..., options={"omega0": w, "variance": s})`` fixes ω0 and/or the
     variance for one episode. All randomness (episode sampling and the Δω stream) comes
@@ -142,7 +173,16 @@ class HelicalGearEnv(gym.Env):
 
     ## Version History
 
-    - v0: initial version (MODEL.md as of this release).
+    - v0: initial version (MODEL.md as of this release). Later changes that keep every
+      trajectory, observation and reward of the default configuration bit-identical:
+      ``info["regime_hint"]`` (a string) was replaced by the integer ``info["period"]``
+      (already present; ``period == 0`` is "aperiodic"), ``info`` has the same keys at
+      reset and step (``state`` and ``lyapunov_rate`` on every step; reset's
+      ``mesh_frequencies`` holds real warm-up periods instead of NaN padding); the
+      ``reward=`` option, get/set_state and the KPIs were added; out-of-range operating
+      values, ``warmup_periods < periods_per_step`` and stepping before ``reset``
+      (``gymnasium.error.ResetNeeded``) are now refused. A client that read
+      ``info["regime_hint"]`` must read ``info["period"]``.
 
     ## Example
 
