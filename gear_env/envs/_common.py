@@ -595,6 +595,7 @@ def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, 
     `_kpi_periods` when ``kpi_on``), the window/dispersion/observation (`_post`), the
     reward (and the privileged twin of reward="lyapunov") and the episode-end flags.
     The single env calls it for its batch of one, the vector env from a ``prange``.
+    The step counter ``t[i]`` counts the steps that advanced.
     """
     if do_pre:
         st, pos, eff, _, dx = _pre(a_in[i], a[i], mode, omega0[i], max_det, max_damp, sd[i],
@@ -606,6 +607,7 @@ def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, 
         zpos[i] = pos
         effort[i] = eff
         dxi[i] = dx
+    t[i] += 1
     tab = tabs[tab_index[i]]
     if kpi_on:
         _kpi_periods(x[i], omegas[i], coef[i], tab, n_steps, pts[i], kpi[i])
@@ -653,7 +655,13 @@ def step_serial(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zl
                 win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out, effort_weight,
                 t, limit, rewards, terminated, truncated, ratios, reward_mode, lyap_weight, y,
                 ypts, rate_out, kpi_on, kpi):
-    """`_step_env` over the sub-envs ``run``, one after another (the single env)."""
+    """`_step_env` over the sub-envs ``run``, one after another (the single env).
+
+    Returns:
+        ``(n_refill, n_bad)``: envs whose noise block ran out (not advanced: refill,
+        `_pre` and call again without ``do_pre``) and envs with a non-finite action
+        (not advanced, nothing changed).
+    """
     for i in range(a_in.shape[0]):
         if run[i]:
             _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
@@ -661,6 +669,21 @@ def step_serial(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zl
                       pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
                       effort_weight, t, limit, rewards, terminated, truncated, ratios,
                       reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi)
+    return _count_status(run, do_pre, status)
+
+
+@njit(cache=True)
+def _count_status(run, do_pre, status):
+    n_refill = 0
+    n_bad = 0
+    if do_pre:
+        for i in range(run.shape[0]):
+            if run[i]:
+                if status[i] == 2:
+                    n_refill += 1
+                elif status[i] == 1:
+                    n_bad += 1
+    return n_refill, n_bad
 
 
 @njit(cache=True, parallel=True)
@@ -681,6 +704,7 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
                       pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
                       effort_weight, t, limit, rewards, terminated, truncated, ratios,
                       reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi)
+    return _count_status(run, do_pre, status)
 
 
 @dataclass
@@ -917,11 +941,12 @@ class Core:
         return pts, omegas, delta
 
     # ------------------------------------------------------------------ step
-    def run(self, run: np.ndarray, do_pre: bool, rewards, terminated, truncated) -> None:
-        """Call the step core (serial or parallel) on the envs ``run``."""
+    def run(self, run: np.ndarray, do_pre: bool, rewards, terminated,
+            truncated) -> tuple[int, int]:
+        """Call the step core (serial or parallel) on the envs ``run``: (n_refill, n_bad)."""
         s, cfg = self.state, self.cfg
         fn = step_parallel if self.parallel else step_serial
-        fn(run, do_pre, self.a_in, s.a, cfg.mode, s.omega0, cfg.max_detuning,
+        return fn(run, do_pre, self.a_in, s.a, cfg.mode, s.omega0, cfg.max_detuning,
            cfg.max_damping, s.sd, s.z, s.zlen, s.zpos, s.delta, s.omegas, s.coef,
            self.status, s.effort, s.dxi, s.x, self.tables, s.tab_index,
            cfg.steps_per_period, self.pts, s.win, s.obs, s.omega0_n, cfg.history,
@@ -930,24 +955,31 @@ class Core:
            self.lyapunov_weight, s.y, self.ypts, s.rate, self.record_kpis, s.kpi)
 
     def step(self, active: np.ndarray, rewards, terminated, truncated) -> None:
-        """Step the envs ``active`` with the actions in ``self.a_in`` (validated)."""
-        for i in np.flatnonzero(active):
-            if not np.all(np.isfinite(self.a_in[i])):
-                raise ValueError(
-                    f"`action` must be finite, got {np.asarray(self.a_in[i]).tolist()!r}."
-                )
+        """Step the envs ``active`` with the actions in ``self.a_in``.
+
+        Raises:
+            ValueError: If an active env's action is not finite; then no env changed
+                (the core checks every action before it draws or advances anything).
+        """
         s, cfg = self.state, self.cfg
-        s.t[active] += 1
         if cfg.scenario == "run-up":
+            saved = (s.omega0.copy(), s.omega0_n.copy())
             for i in np.flatnonzero(active):
-                s.omega0[i] = cfg.omega0_at(int(s.t[i]), s.episode_omega0[i])
+                s.omega0[i] = cfg.omega0_at(int(s.t[i]) + 1, s.episode_omega0[i])
                 s.omega0_n[i] = omega0_obs(s.omega0[i])
-        self.status[:] = 0
-        self.run(active, True, rewards, terminated, truncated)
-        refill = active & (self.status != 0)
-        if refill.any():
+        if self.parallel and not np.isfinite(self.a_in[active]).all():
+            bad = np.flatnonzero(~np.isfinite(self.a_in).all(axis=1) & active)
+            n_refill, n_bad = 0, bad.size
+        else:
+            n_refill, n_bad = self.run(active, True, rewards, terminated, truncated)
+        if n_bad:
+            if cfg.scenario == "run-up":
+                s.omega0[:], s.omega0_n[:] = saved
+            raise ValueError(f"`action` must be finite, got {self.a_in[active].tolist()!r}.")
+        if n_refill:
             # Rare (a noise block lasts NOISE_BLOCK draws): refill these streams in
             # Python, draw, and advance just these envs.
+            refill = active & (self.status == 2)
             for i in np.flatnonzero(refill):
                 self.refill(i)
                 self.draw(i, self.a_in[i], s.delta[i], s.omegas[i])
