@@ -25,8 +25,21 @@ def test_classical_benchmark_writes_the_results_page(tmp_path):
     table = res["modes"]["frequency"]
     assert [r["agent"] for r in table] == ["no-control", "random", "static-detuning",
                                           "delayed-feedback"]
-    for r in table:
-        assert 0.0 <= r["regular_fraction"] <= 1.0 and r["mean_return"] <= 0.0
+    # Oracle: each row is agents.evaluate of that agent on the held-out seeds; redo two.
+    from agents._common import make_env
+    from agents.controllers import EnvInfo, make_controller
+    from agents.evaluate import evaluate
+
+    env = make_env("gear_env/HelicalGear-v0", {"omega0": 1.2, "variance": 0.00522,
+                                               "control": "frequency"})
+    info = EnvInfo.from_env(env)
+    rows = {r["agent"]: r for r in table}
+    for name in ("no-control", "static-detuning"):
+        ref = evaluate(make_controller(name, info), env=env, episodes=2, seed=res["seed"])
+        assert rows[name]["mean_return"] == ref.mean_return, name
+        assert rows[name]["regular_fraction"] == ref.regular_fraction, name
+        assert rows[name]["mean_lyapunov"] == ref.mean_lyapunov, name
+    assert rows["no-control"]["mean_effort"] == 0.0
     md = (out / "RESULTS.md").read_text()
     assert "| ω0=1.2, var=0.00522 | no-control |" in md and "Quick check" not in md
     assert "no-control regular_fraction" in md

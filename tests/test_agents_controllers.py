@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -37,10 +39,22 @@ def test_every_controller_runs_through_sb3_evaluate_policy(control):
             continue
         opts = {"action": info.neutral_action()} if name == "constant" else {}
         ctl = make_controller(name, info, **opts)
+        env.reset(seed=21)  # seeds the generator the episodes continue
+        twin_env, twin_ctl = copy.deepcopy(env), copy.deepcopy(ctl)
         rewards, lengths = evaluate_policy(ctl, env, n_eval_episodes=2,
                                            return_episode_rewards=True)
         assert lengths == [8, 8], name
-        assert all(-1.2 * 8 <= r <= 0.0 for r in rewards), (name, rewards)
+        # Oracle: SB3's protocol returns what a plain predict/step loop of the same
+        # controller on a twin env (same generator) sums, exactly.
+        for want in rewards:
+            obs, _ = twin_env.reset()
+            total, done = 0.0, False
+            while not done:
+                act, _ = twin_ctl.predict(obs)
+                obs, r, term, trunc, _ = twin_env.step(act)
+                total += r
+                done = term or trunc
+            assert np.float32(total) == pytest.approx(want, rel=1e-6), name
         act, state = ctl.predict(env.observation_space.sample())
         assert state is None
         assert act.shape == env.action_space.shape and act.dtype == np.float32
