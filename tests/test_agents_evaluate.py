@@ -200,3 +200,21 @@ def test_kpis_equal_those_of_the_kernel_time_history():
     force = c[dyn.C_K1 + 6] * f + 2 * c[dyn.C_XI1 + 6] * x14  # κ = 1: "constant" stiffness
     assert k["peak_mesh_force"] == pytest.approx(np.max(np.abs(force)), rel=1e-12)
     assert 0.0 < k["contact_loss"] < 1.0
+
+
+def test_stochastic_policy_twin_draws_the_same_action_noise(tmp_path):
+    # An (untrained) SB3 PPO sampled stochastically: if the twin drew its own action
+    # noise the separation would jump to the action noise (~0.1) every step, λ ~ 1 per
+    # unit τ. With the shared draws it stays the small closed-loop exponent.
+    import yaml
+    from stable_baselines3 import PPO
+
+    from agents.evaluate import SB3Agent
+
+    env = gym.make(ENV_ID, warmup_periods=30, max_episode_steps=30)
+    PPO("MlpPolicy", env, seed=0, device="cpu").save(tmp_path / "model.zip")
+    (tmp_path / "config.yml").write_text(yaml.safe_dump({"algo": "ppo"}))
+    agent = SB3Agent(tmp_path)
+    ep = evaluate(agent, env=env, episodes=1, seed=3, deterministic=False).per_episode[0]
+    assert abs(ep.closed_loop_lyapunov) < 0.05
+    assert np.std(ep.actions) > 0.05  # the policy really was sampled

@@ -810,7 +810,8 @@ class EnvState:
             if f.name == "rng":
                 ok = isinstance(theirs, list) and len(theirs) == len(mine)
             elif f.name == "z":
-                ok = isinstance(theirs, np.ndarray) and theirs.shape[0] == mine.shape[0]
+                ok = (isinstance(theirs, np.ndarray) and theirs.ndim == 2
+                      and theirs.shape[0] == mine.shape[0] and theirs.dtype == mine.dtype)
             else:
                 ok = (isinstance(theirs, np.ndarray) and theirs.shape == mine.shape
                       and theirs.dtype == mine.dtype)
