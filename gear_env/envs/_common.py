@@ -707,6 +707,13 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
     return _count_status(run, do_pre, status)
 
 
+@njit(cache=True, parallel=True)
+def warmup_batch(xs, omegas, coefs, tabs, tab_index, n_steps, out):
+    """``dyn.advance_batch`` with a per-episode mesh table ``tabs[tab_index[j]]``."""
+    for j in prange(xs.shape[0]):
+        dyn.advance_nb(xs[j], omegas[j], coefs[j], tabs[tab_index[j]], n_steps, out[j], 0)
+
+
 @dataclass
 class EnvState:
     """Everything that fixes the future of a batch of ``n`` gear episodes (row i = env i).
@@ -924,8 +931,8 @@ class Core:
         xs = np.zeros((m, dyn.N_STATE))
         pts = np.empty((m, w, dyn.N_STATE))
         coefs = np.ascontiguousarray(s.coef[idx])
-        # All episodes of one batch share a table today (tab_index 0).
-        dyn.advance_batch(xs, omegas, coefs, self.tables[0], cfg.steps_per_period, pts)
+        warmup_batch(xs, omegas, coefs, self.tables, np.ascontiguousarray(s.tab_index[idx]),
+                     cfg.steps_per_period, pts)
         s.x[idx] = xs
         s.y[idx] = xs + LYAP_D0 * LYAP_DIR
         p = cfg.periods_per_step
