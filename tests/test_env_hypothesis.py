@@ -52,6 +52,9 @@ def test_observations_stay_in_space_and_equal_a_resimulation(kw, seed, actions):
     env = HelicalGearEnv(**kw)
     obs, info = env.reset(seed=seed)
     assert env.observation_space.contains(obs), obs
+    if info["diverged"]:  # in scope near the lower ω0 bound with noise; nothing to step
+        assert np.all(np.isfinite(obs))
+        return
     k = kw["history"]
     for a in actions:
         act = np.asarray(a[: env.action_space.shape[0]], dtype=np.float32)
