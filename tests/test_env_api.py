@@ -213,16 +213,19 @@ def test_info_keys_at_reset_and_step():
     env = HelicalGearEnv(periods_per_step=3, **FAST)
     _, info = env.reset(seed=0)
     keys = {"omega", "mesh_frequencies", "delta_omega", "delta_xi", "dispersion", "effort",
-            "regime_hint", "period", "omega0", "variance", "diverged"}
-    assert set(info) == keys | {"state"}
+            "lyapunov_rate", "period", "omega0", "variance", "diverged", "state"}
+    assert set(info) == keys
     assert info["state"].shape == (14,) and info["mesh_frequencies"].shape == (3,)
+    assert np.all(np.isfinite(info["mesh_frequencies"]))  # issue 11: no NaN padding
     np.testing.assert_array_equal(info["state"], env.state)
     _, reward, _, _, info = env.step(np.array([0.5]))
-    assert set(info) == keys
+    assert set(info) == keys  # issue 11: the same keys on every step and at reset
+    for key, value in info.items():  # numbers, booleans and numeric arrays only
+        assert isinstance(value, (int, float, bool, np.ndarray)), key
     assert info["omega"] == info["mesh_frequencies"][-1]
     assert info["effort"] == 0.25 and info["delta_xi"] == 0.0
     assert reward == -info["dispersion"] - 0.01 * 0.25
-    assert isinstance(info["regime_hint"], str)
+    assert isinstance(info["period"], int)
 
 
 def test_damping_action_maps_to_added_damping():
@@ -247,15 +250,26 @@ def test_render_rgb_array_shape_and_dtype():
     assert "rgb_array" in env.metadata["render_modes"] and env.metadata["render_fps"] > 0
 
 
-def test_render_human_under_agg_returns_none():
+def test_render_human_draws_the_rgb_frame_into_a_readable_canvas():
     import matplotlib
 
     matplotlib.use("Agg")
     env = HelicalGearEnv(render_mode="human", warmup_periods=5)
-    env.reset(seed=0)
-    _, _, _, _, _ = env.step(np.zeros(1))
+    twin = HelicalGearEnv(render_mode="rgb_array", warmup_periods=5)
+    for e in (env, twin):
+        e.reset(seed=0)
+        e.step(np.zeros(1))
     assert env.render() is None
+    # Read the window back: its image is the rgb_array frame of the same episode, and the
+    # rendered canvas is not blank.
+    frame = twin.render()
+    np.testing.assert_array_equal(np.asarray(env.viewer._image.get_array()), frame)
+    canvas = env.viewer._fig.canvas
+    canvas.draw()
+    shown = np.asarray(canvas.buffer_rgba())[..., :3]
+    assert shown.std() > 10
     env.close()
+    assert env.viewer is None
 
 
 def test_importing_envs_does_not_import_matplotlib():
