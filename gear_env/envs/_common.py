@@ -550,11 +550,6 @@ def _kpi_periods(x, omegas, c, tab, n_steps, out, kpi):
     elastic and damping force of the mesh in the x14 equation, both taken positive
     when the drive flanks are compressed).
     """
-    k1 = np.empty(dyn.N_STATE)
-    k2 = np.empty(dyn.N_STATE)
-    k3 = np.empty(dyn.N_STATE)
-    k4 = np.empty(dyn.N_STATE)
-    tmp = np.empty(dyn.N_STATE)
     b = c[dyn.C_B]
     k71 = c[dyn.C_K1 + 6]
     xi71 = c[dyn.C_XI1 + 6] + c[dyn.C_DXI]
@@ -562,7 +557,7 @@ def _kpi_periods(x, omegas, c, tab, n_steps, out, kpi):
         om = omegas[k]
         h = dyn.TWO_PI / (om * n_steps)
         for s in range(n_steps):
-            dyn._rk4_steps(x, c, tab, om, n_steps, s, s + 1, k1, k2, k3, k4, tmp)
+            dyn._rk4_steps(x, c, tab, om, n_steps, s, s + 1)
             q = x[12]
             if q > b:
                 f = q - b
