@@ -31,6 +31,7 @@ is ``ogy``: model-based like ``static-detuning``, it also reads the env's full 1
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections.abc import Mapping
@@ -180,6 +181,16 @@ def _config_of(env):
     raise ValueError(f"`env` must be a gear_env HelicalGear env, got {type(env).__name__}.")
 
 
+def _state_reader(env):
+    """A callable returning ``env``'s current 14-state (a copy)."""
+    u = env.unwrapped
+
+    def state_fn():
+        return u.state
+
+    return state_fn
+
+
 class Controller:
     """Base class: batching, clipping and the SB3 ``predict`` signature.
 
@@ -227,6 +238,16 @@ class Controller:
     def describe(self) -> dict[str, Any]:
         """Settings for the results page."""
         return {"name": self.name}
+
+    def for_twin(self, env) -> Controller:
+        """An independent copy that acts on ``env``, a twin of the env this one acts on.
+
+        ``agents.evaluate``'s closed-loop judge steps a twin env beside each episode and
+        needs the same controller acting on the twin's own signals. Controllers that
+        read only the observation are deep-copied; a controller that reads its env's
+        state (OGY) rebinds to ``env``.
+        """
+        return copy.deepcopy(self)
 
 
 class NoControl(Controller):
@@ -782,11 +803,10 @@ class OGY(Controller):
             if env is None:
                 raise ValueError("`env` must be given for agent 'ogy': it reads the env's "
                                  "14-state each step, got None.")
-            u = env.unwrapped
-
-            def state_fn():
-                return u.state
-
+            state_fn = _state_reader(env)
+            self._reads_env = True
+        else:
+            self._reads_env = False
         if info.periods_per_step != 1:
             raise ValueError(f"`periods_per_step` must be 1 for agent 'ogy' (one kick per mesh "
                              f"period), got {info.periods_per_step}.")
@@ -813,6 +833,16 @@ class OGY(Controller):
         except ValueError as exc:
             self.no_orbit[w] = str(exc)
             return None
+
+    def for_twin(self, env) -> OGY:
+        """A copy reading ``env``'s state (a ``state_fn`` given by the caller is kept)."""
+        fn, self.state_fn = self.state_fn, None  # a closure over this env: not copied
+        try:
+            twin = copy.deepcopy(self)
+        finally:
+            self.state_fn = fn
+        twin.state_fn = _state_reader(env) if self._reads_env else fn
+        return twin
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new evaluation: zero the activity counters."""

@@ -321,8 +321,9 @@ class ClosedLoopTwin:
 
     Args:
         env: The evaluation env, just reset (its wrappers are copied too).
-        agent: The agent; a deep copy acts on the twin unless it is stateless
-            (``SB3Agent``).
+        agent: The agent; ``agent.for_twin(twin_env)`` (a controller bound to the twin,
+            see ``agents.controllers.Controller.for_twin``) or a deep copy acts on the
+            twin, unless it is stateless (``SB3Agent``).
         d0: Separation (``CLOSED_LOOP_D0``).
     """
 
@@ -333,7 +334,12 @@ class ClosedLoopTwin:
         self.env = copy.deepcopy(env)
         self.u = self.env.unwrapped
         self.u.record_kpis = False
-        self.agent = agent if isinstance(agent, SB3Agent) else copy.deepcopy(agent)
+        if isinstance(agent, SB3Agent):
+            self.agent = agent  # stateless between steps: the same policy acts on the twin
+        elif hasattr(agent, "for_twin"):
+            self.agent = agent.for_twin(self.env)  # rebinds agents that read their env
+        else:
+            self.agent = copy.deepcopy(agent)
         self.d0 = float(d0)
         s = self.u.get_state()
         s.x[0] += self.d0 / math.sqrt(s.x.shape[1])

@@ -7,13 +7,13 @@ For each variance, ``--episodes`` held-out episodes (``env.reset(seed=S + i)``, 
 ``agents._common.HELD_OUT_SEED``) of ``gear_env/HelicalGear-v0`` at ω0 = 1.2, control
 "frequency" (``--control``, ``--max-detuning`` change the env), are run under
 :class:`agents.controllers.OGY`. Alongside each, a twin env
-(``copy.deepcopy(env.unwrapped)`` at the episode start, so the same Δω stream) starts
-``d0 = 1e-8`` away along (1, .., 1)/√14 and is stepped by its own OGY acting on its own
+(a deep copy at the episode start, so the same Δω stream) starts
+``d0`` away along (1, .., 1)/√14 and is stepped by its own OGY acting on its own
 state. After every mesh period the separation d is measured over the 14 states,
 log(d/d0) is accumulated and the twin is pulled back to d0 along the separation
 (Benettin). The closed-loop exponent is Σ log(d/d0) / Σ 2π/Ω_k, per unit τ, over the
-whole episode (capture included). This is a minimal stand-in for the official
-closed-loop judge; it reads ``env.unwrapped._x`` to renormalise the twin.
+whole episode (capture included). The twin is the official judge's,
+``agents.evaluate.ClosedLoopTwin`` (d0 = its ``CLOSED_LOOP_D0``).
 
 Also reported per variance: capture rate and times (capture: the first step from which
 the state stays within OGY's radius of the orbit 32 steps in a row, the env's
@@ -30,7 +30,6 @@ generator) to give a distribution of capture times.
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import math
 import os
@@ -39,7 +38,6 @@ import time
 
 import numpy as np
 
-D0 = 1e-8
 CAPTURE_RUN = 32  # the env's dispersion window
 
 
@@ -55,32 +53,27 @@ def _capture_step(inside: np.ndarray) -> int | None:
 def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0, **ogy) -> dict:
     """One OGY episode with its twin; returns the episode's figures."""
     from agents.controllers import OGY
+    from agents.evaluate import ClosedLoopTwin
 
     u = env.unwrapped
     obs, _ = env.reset(seed=seed)
     for _ in range(pre_steps):  # extra uncontrolled periods: another start on the attractor
         obs, *_ = env.step(info.neutral_action())
-    twin = copy.deepcopy(u)
-    e = np.full(14, D0 / math.sqrt(14))
-    twin._x[:] = u._x + e
     ctrl = OGY(info, env=env, **ogy)
-    ctrl_t = OGY(info, state_fn=lambda: twin.state, **ogy)
-    obs_t = obs.copy()
+    # The official closed-loop judge's twin (agents.evaluate): same Δω stream, started
+    # CLOSED_LOOP_D0 away, stepped by its own OGY on its own state, renormalised.
+    twin = ClosedLoopTwin(env, ctrl)
     steps = info.episode_steps - pre_steps
-    sum_log, tau = 0.0, 0.0
     active, inside, efforts, disps = [], [], [], []
     for _ in range(steps):
         a, _ = ctrl.predict(obs)
-        a_t, _ = ctrl_t.predict(obs_t)
+        a_t, _ = twin.agent.predict(twin.obs)
         obs, _, term, _, inf = env.step(a)
-        obs_t, _, term_t, _, _ = twin.step(a_t)
-        if term or term_t:
+        if term:
             return {"diverged": True}
-        d = twin._x - u._x
-        dist = float(np.linalg.norm(d))
-        sum_log += math.log(dist / D0)
-        tau += float(np.sum(2.0 * math.pi / np.asarray(inf["mesh_frequencies"])))
-        twin._x[:] = u._x + d * (D0 / dist)
+        twin.step(a_t, u.get_state(), float(np.sum(2.0 * math.pi / np.asarray(inf["mesh_frequencies"]))))
+        if not twin.ok:
+            return {"diverged": True}
         active.append(ctrl.active)
         inside.append(ctrl.distance <= ctrl.radius)
         efforts.append(float(inf["effort"]))
@@ -88,7 +81,7 @@ def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0, **ogy) -> dict:
     active, inside = np.array(active), np.array(inside)
     return {
         "diverged": False,
-        "lyapunov": sum_log / tau,
+        "lyapunov": twin.exponent,
         "capture": _capture_step(inside),
         "active_fraction": float(active.mean()),
         "effort": float(np.mean(efforts)),

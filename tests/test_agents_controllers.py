@@ -41,7 +41,8 @@ def test_every_controller_runs_through_sb3_evaluate_policy(control):
         opts = {"env": env} if name == "ogy" else opts  # OGY reads the env's state
         ctl = make_controller(name, info, **opts)
         env.reset(seed=21)  # seeds the generator the episodes continue
-        twin_env, twin_ctl = copy.deepcopy(env), copy.deepcopy(ctl)
+        twin_env = copy.deepcopy(env)
+        twin_ctl = ctl.for_twin(twin_env)  # OGY reads the twin's state, the rest copy
         rewards, lengths = evaluate_policy(ctl, env, n_eval_episodes=2,
                                            return_episode_rewards=True)
         assert lengths == [8, 8], name

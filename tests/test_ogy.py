@@ -73,6 +73,17 @@ def test_design_picks_the_lowest_period_the_attractor_visits(design):
         assert abs(fu @ nxt) < 1e-10 * np.linalg.norm(dx)
 
 
+def _x(u):
+    """The 14-state of a single env (its EnvState is a batch of one)."""
+    return u.get_state().x[0].copy()
+
+
+def _set_x(u, x):
+    s = u.get_state()
+    s.x[0] = x
+    u.set_state(s)
+
+
 def test_ogy_captures_the_orbit_with_a_negative_closed_loop_exponent(design):
     env = _env()
     u = env.unwrapped
@@ -80,7 +91,7 @@ def test_ogy_captures_the_orbit_with_a_negative_closed_loop_exponent(design):
     obs, _ = env.reset(seed=3)
     twin = copy.deepcopy(u)  # same noise stream; OGY on the twin acts on the twin's state
     d0 = 1e-8
-    twin._x[:] = u._x + d0 / math.sqrt(14)
+    _set_x(twin, _x(u) + d0 / math.sqrt(14))
     ctl, ctl_t = OGY(info, env=env), OGY(info, state_fn=lambda: twin.state)
     obs_t = obs.copy()
     x_free = u.state
@@ -90,9 +101,9 @@ def test_ogy_captures_the_orbit_with_a_negative_closed_loop_exponent(design):
         a_t, _ = ctl_t.predict(obs_t)
         obs, _, _, _, inf = env.step(a)
         obs_t, *_ = twin.step(a_t)
-        d = twin._x - u._x
+        d = _x(twin) - _x(u)
         sum_log += math.log(np.linalg.norm(d) / d0)
-        twin._x[:] = u._x + d * (d0 / np.linalg.norm(d))
+        _set_x(twin, _x(u) + d * (d0 / np.linalg.norm(d)))
         tau += 2 * math.pi / float(inf["mesh_frequencies"][0])
         effort.append(inf["effort"])
         active.append(ctl.active)
@@ -124,6 +135,10 @@ def test_agent_ogy_through_agents_evaluate_cli(capsys):
     assert out["agent"]["name"] == "ogy"
     assert 0.0 < out["mean_effort"] < 0.01
     assert out["mean_dispersion"] < 0.1
+    # The closed-loop judge sees the orbit OGY holds; replaying its actions open loop
+    # measures the orbit's own instability, ln 1.62 / (4 · 2π / 1.2) ≈ +0.023 per τ.
+    assert out["regular_fraction"] == 1.0 and out["mean_lyapunov"] < 0.0
+    assert out["open_loop_regular_fraction"] == 0.0 and out["mean_open_loop_lyapunov"] > 0.01
 
 
 def test_ogy_refuses_what_it_cannot_do():
@@ -163,7 +178,7 @@ def _closed_loop_exponent(env, steps, seed, **ogy):
     obs, _ = env.reset(seed=seed)
     twin = copy.deepcopy(u)
     d0 = 1e-8
-    twin._x[:] = u._x + d0 / math.sqrt(14)
+    _set_x(twin, _x(u) + d0 / math.sqrt(14))
     ctl = OGY(info, env=env, **ogy)
     ctl_t = OGY(info, state_fn=lambda: twin.state, **ogy)
     obs_t = obs.copy()
@@ -173,9 +188,9 @@ def _closed_loop_exponent(env, steps, seed, **ogy):
         a_t, _ = ctl_t.predict(obs_t)
         obs, _, _, _, inf = env.step(a)
         obs_t, *_ = twin.step(a_t)
-        d = twin._x - u._x
+        d = _x(twin) - _x(u)
         sum_log += math.log(np.linalg.norm(d) / d0)
-        twin._x[:] = u._x + d * (d0 / np.linalg.norm(d))
+        _set_x(twin, _x(u) + d * (d0 / np.linalg.norm(d)))
         tau += 2 * math.pi / float(inf["mesh_frequencies"][0])
         effort.append(inf["effort"])
     return sum_log / tau, float(np.mean(effort))
