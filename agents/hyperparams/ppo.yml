@@ -3,7 +3,7 @@
 #   rl_zoo3 train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
 #       -conf agents/hyperparams/ppo.yml
 # n_timesteps is the default budget (see docs/results/RESULTS.md for its wall time).
-gear_env/HelicalGear-v0:
+gear_env/HelicalGear-v0: &gear
   n_envs: 16
   n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
@@ -26,3 +26,12 @@ gear_env/HelicalGear-v0:
     - agents.rewards.LyapunovReward:
         lyapunov_weight: 4.0
         effort_weight: 0.3
+
+# The task suite's train splits (gear_env.suite) train with the same entry: one set of
+# hyperparameters across the benchmark, as rliable-style comparisons assume.
+gear_env/Fixed-train-v0: *gear
+gear_env/Windows-train-v0: *gear
+gear_env/RunUp-train-v0: *gear
+gear_env/Plant-train-v0: *gear
+gear_env/Sensing-train-v0: *gear
+gear_env/Damping-train-v0: *gear

@@ -1,6 +1,6 @@
 # SAC for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format (see ppo.yml).
 # Off-policy updates dominate the cost on CPU, hence the modest budget.
-gear_env/HelicalGear-v0:
+gear_env/HelicalGear-v0: &gear
   n_envs: 4
   n_timesteps: !!float 4e4
   policy: 'MlpPolicy'
@@ -23,3 +23,12 @@ gear_env/HelicalGear-v0:
     - agents.rewards.LyapunovReward:
         lyapunov_weight: 4.0
         effort_weight: 0.3
+
+# The task suite's train splits (gear_env.suite) train with the same entry: one set of
+# hyperparameters across the benchmark, as rliable-style comparisons assume.
+gear_env/Fixed-train-v0: *gear
+gear_env/Windows-train-v0: *gear
+gear_env/RunUp-train-v0: *gear
+gear_env/Plant-train-v0: *gear
+gear_env/Sensing-train-v0: *gear
+gear_env/Damping-train-v0: *gear
