@@ -34,6 +34,7 @@ from functools import lru_cache
 
 import numpy as np
 from numba import njit, prange
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from gear_env import _validate as v
 from gear_env.geometry import G_LMEAN, contact_nb, pack_geometry
@@ -234,11 +235,28 @@ advance_nb = _advance
 #     w[(W_H + j) · LANES + q]      h, h/2, h/6, Ω² of lane q's period (j < 4)
 #
 # One base pointer and compile-time offsets let LLVM prove that the lane loop's loads
-# and stores never overlap, so it packs the LANES copies of `_rk4_step_s` into
-# <4 x double> (AVX2 ymm) operations; with separate arrays it would not vectorise.
-# All lanes read the same table row at the same stage (the stage phases πm/N do not
-# depend on Ω), so the block advances in lockstep. LANES = 4 is the fastest width
-# measured on AVX2/AVX-512 machines (8 and 16 spill registers; benchmarks/bench_kernel.py).
+# and stores never overlap, so its loop vectoriser packs the LANES copies of
+# `_rk4_step_s` into <4 x double> (ymm) operations; with separate arrays it would not
+# vectorise. All lanes read the same table row at the same stage (the stage phases πm/N
+# do not depend on Ω), so the block advances in lockstep.
+#
+# Two lane loops over the one `_rk4_step_s` (`_lane_steps` with two coefficient
+# sources), chosen per period by `block_period_nb`:
+#   * per-lane coefficients: lane q reads coefficient k from the work vector,
+#     w[(W_C + k) · LANES + q], a packed load per coefficient and every product of
+#     coefficients (2 ξ, μ λ, ...) computed once per lane;
+#   * uniform coefficients (all lanes' rows equal bit for bit, the common case: one
+#     ``ModelParams`` for a whole batch, the Lyapunov twins): the row is read once per
+#     period into a tuple of NC scalars, so inside the loop the coefficients are SSA
+#     values, not memory. LLVM broadcasts them and computes the products of coefficients
+#     once per step as scalars, as the C anchor does with its compile-time constants
+#     (a loop-invariant load from the work vector instead would make the loop vectoriser
+#     give up: it cannot prove that load independent of the lanes' state stores).
+# Both are the same IEEE operations in the same order as the scalar loop, so which one
+# runs never changes a bit. LANES = 4 (one ymm per value) is as fast as 8 or 16 lanes
+# per block in both loops on this AVX-512 host (numba's LLVM prefers 256-bit vectors;
+# measured with benchmarks/bench_kernel.py's lane sweep), and keeps the lane
+# primitives below shared by both loops.
 
 LANES = 4
 W_C = N_STATE
@@ -246,39 +264,84 @@ W_H = N_STATE + NC
 W_SIZE = (N_STATE + NC + 4) * LANES
 
 
-@njit(cache=True)
-def _block_steps(w, tab, n_steps):
-    # One mesh period (N RK4 steps) of the LANES lanes of the work vector w.
+@njit(cache=True, inline="always")
+def _lane_step(w, q, c, cb, cs, t0, t1, t2):
+    # One RK4 step of lane q of the work vector w; coefficient k at c[cb + k cs].
     L = LANES
+    st = (
+        w[0 * L + q], w[1 * L + q], w[2 * L + q], w[3 * L + q], w[4 * L + q],
+        w[5 * L + q], w[6 * L + q], w[7 * L + q], w[8 * L + q], w[9 * L + q],
+        w[10 * L + q], w[11 * L + q], w[12 * L + q], w[13 * L + q],
+    )  # fmt: skip
+    r = _rk4_step_s(
+        st, c, cb, cs, t0, t1, t2,
+        w[W_H * L + q], w[(W_H + 1) * L + q], w[(W_H + 2) * L + q], w[(W_H + 3) * L + q],
+    )  # fmt: skip
+    w[0 * L + q] = r[0]
+    w[1 * L + q] = r[1]
+    w[2 * L + q] = r[2]
+    w[3 * L + q] = r[3]
+    w[4 * L + q] = r[4]
+    w[5 * L + q] = r[5]
+    w[6 * L + q] = r[6]
+    w[7 * L + q] = r[7]
+    w[8 * L + q] = r[8]
+    w[9 * L + q] = r[9]
+    w[10 * L + q] = r[10]
+    w[11 * L + q] = r[11]
+    w[12 * L + q] = r[12]
+    w[13 * L + q] = r[13]
+
+
+@njit(cache=True, inline="always")
+def _lane_steps(w, c, c0, cq, cs, tab, n_steps):
+    # One mesh period (N RK4 steps) of the LANES lanes of w; lane q's coefficient k is
+    # c[c0 + q cq + k cs]. Called with compile-time constants (c0, cq, cs) only.
     for s in range(n_steps):
         m = 2 * s
         t0 = (tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3])
         t1 = (tab[m + 1, 0], tab[m + 1, 1], tab[m + 1, 2], tab[m + 1, 3])
         t2 = (tab[m + 2, 0], tab[m + 2, 1], tab[m + 2, 2], tab[m + 2, 3])
-        for q in range(L):
-            st = (
-                w[0 * L + q], w[1 * L + q], w[2 * L + q], w[3 * L + q], w[4 * L + q],
-                w[5 * L + q], w[6 * L + q], w[7 * L + q], w[8 * L + q], w[9 * L + q],
-                w[10 * L + q], w[11 * L + q], w[12 * L + q], w[13 * L + q],
-            )  # fmt: skip
-            r = _rk4_step_s(
-                st, w, W_C * L + q, L, t0, t1, t2,
-                w[W_H * L + q], w[(W_H + 1) * L + q], w[(W_H + 2) * L + q], w[(W_H + 3) * L + q],
-            )  # fmt: skip
-            w[0 * L + q] = r[0]
-            w[1 * L + q] = r[1]
-            w[2 * L + q] = r[2]
-            w[3 * L + q] = r[3]
-            w[4 * L + q] = r[4]
-            w[5 * L + q] = r[5]
-            w[6 * L + q] = r[6]
-            w[7 * L + q] = r[7]
-            w[8 * L + q] = r[8]
-            w[9 * L + q] = r[9]
-            w[10 * L + q] = r[10]
-            w[11 * L + q] = r[11]
-            w[12 * L + q] = r[12]
-            w[13 * L + q] = r[13]
+        for q in range(LANES):
+            _lane_step(w, q, c, c0 + q * cq, cs, t0, t1, t2)
+
+
+@njit(cache=True)
+def _block_steps(w, tab, n_steps):
+    # Per-lane coefficients, from the work vector's rows W_C..W_C+NC-1.
+    _lane_steps(w, w, W_C * LANES, 1, LANES, tab, n_steps)
+
+
+@njit(cache=True)
+def _ublock_steps(w, c, tab, n_steps):
+    # Uniform coefficients: the (NC,) row c, as NC scalars shared by the lanes.
+    _lane_steps(w, to_fixed_tuple(c, NC), 0, 0, 1, tab, n_steps)
+
+
+@njit(cache=True, inline="always")
+def _same_bits(a, b):
+    # a and b are the same float64 (NaN is never the same: such lanes go per-lane).
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+@njit(cache=True)
+def lanes_share_coefs_nb(w):
+    """True if every lane of the work vector ``w`` holds the same coefficient row, bit for bit."""
+    for k in range(NC):
+        r = (W_C + k) * LANES
+        for q in range(1, LANES):
+            if not _same_bits(w[r + q], w[r]):
+                return False
+    return True
+
+
+@njit(cache=True, inline="always")
+def _period(w, tab, n_steps, uniform):
+    # One mesh period of the block in the lane loop that fits its coefficients.
+    if uniform:
+        _ublock_steps(w, w[W_C * LANES : (W_C + NC) * LANES : LANES], tab, n_steps)
+    else:
+        _block_steps(w, tab, n_steps)
 
 
 @njit(cache=True)
@@ -324,8 +387,12 @@ def block_period_nb(w, tab, n_steps):
     ``w = np.empty(W_SIZE)`` with `set_lane_state_nb`, `set_lane_coefs_nb` and, before
     every period, `set_lane_period_nb`; read the states back with `get_lane_state_nb`.
     Unused lanes must hold a valid trajectory (e.g. a copy of a used one).
+
+    If all lanes hold the same coefficient row (`lanes_share_coefs_nb`) the period runs
+    in the uniform-coefficient lane loop, else in the per-lane one: the same arithmetic,
+    so the result is the same to the bit either way; only the speed differs.
     """
-    _block_steps(w, tab, n_steps)
+    _period(w, tab, n_steps, lanes_share_coefs_nb(w))
 
 
 @njit(cache=True)
@@ -356,10 +423,11 @@ def advance_rows_nb(xs, omegas, cs, j0, j1, tab, n_steps, out, skip):
             j = g + q if q < n_live else g
             set_lane_state_nb(w, q, xs[j])
             set_lane_coefs_nb(w, q, cs[j])
+        uniform = lanes_share_coefs_nb(w)
         for k in range(omegas.shape[1]):
             for q in range(LANES):
                 set_lane_period_nb(w, q, omegas[g + q if q < n_live else g, k], n_steps)
-            _block_steps(w, tab, n_steps)
+            _period(w, tab, n_steps, uniform)
             if k >= skip:
                 for q in range(n_live):
                     get_lane_state_nb(w, q, out[g + q, k - skip])
@@ -388,10 +456,11 @@ def advance_block_nb(X, omegas, C, tab, n_steps, out, skip):
             j = g + q if q < n_live else g
             set_lane_state_nb(w, q, X[:, j])
             set_lane_coefs_nb(w, q, C[:, j])
+        uniform = lanes_share_coefs_nb(w)
         for k in range(omegas.shape[0]):
             for q in range(LANES):
                 set_lane_period_nb(w, q, omegas[k, g + q if q < n_live else g], n_steps)
-            _block_steps(w, tab, n_steps)
+            _period(w, tab, n_steps, uniform)
             if k >= skip:
                 for q in range(n_live):
                     get_lane_state_nb(w, q, out[k - skip, :, g + q])
