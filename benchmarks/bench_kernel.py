@@ -3,10 +3,18 @@
 Part 1 (issue 12), a batch of B = 64 trajectories, N = 128 RK4 steps per period,
 P = 200 periods, ω_j = 1.2 + 0.001 j (a different ω per trajectory), MODEL.md's model:
   * the scalar kernel, one trajectory at a time (`dynamics.advance`);
-  * the SIMD batched kernel (`dynamics.advance_batch`) on 1 core and on all cores;
+  * the SIMD batched kernel (`dynamics.advance_batch`) on 1 core, once with one shared
+    coefficient row (every block runs the uniform-coefficient lane loop) and once with
+    rows that differ bitwise (f_m one ulp up in every other row: the per-lane loop, the
+    same work), and with the shared row on all cores;
   * the C anchor /work/shared/anchors/kernel_avx2.c, built with gcc into a temporary
     directory in this run: the same RK4 once scalar and once with 4 trajectories per
     AVX2 register (if gcc or the file is missing, this is said and the rest printed);
+  * the same anchor with its check widened from x13 to all 14 states ("all states",
+    generated from the anchor's text in the temporary directory): as shipped, the anchor
+    reads only x13 at the end, so gcc drops the 8 states X1, Z1, X2, Z2 (and their
+    velocities), which never feed back into x13 and x14 (385 instead of 185 packed
+    operations per step); gear_env computes all 14, so this is the like-for-like anchor;
 all timed interleaved, best of ``--repeats`` rounds, so that the ratios compare runs
 under the same load. Then the flops per RK4 step (counted from the right-hand side as
 written, and as compiled), the GFLOP/s reached and the fraction of the core's
@@ -105,6 +113,31 @@ def _build(tmp: Path) -> tuple[Path | None, Path | None, str]:
     return exe, probe, "built with: " + " ".join(cmd[:5]) + " (in a temporary directory)"
 
 
+# The anchor's check reads only s[12]; these edits make it keep and compare all 14 states.
+_FULL_STATE_EDITS = (
+    ("double ssum=0, res[1024];", "double ssum=0, res[1024][NS];"),
+    ("res[l]=s[12]; }", "for(int i=0;i<NS;i++) res[l][i]=s[i]; }"),
+    ("for(int q=0;q<4;q++) if (s[12][q]!=res[4*g+q]) bad++; }",
+     "for(int q=0;q<4;q++) for(int i=0;i<NS;i++) if (s[i][q]!=res[4*g+q][i]) bad++; }"),
+)
+
+
+def _build_full_state(tmp: Path) -> Path | None:
+    """The anchor with all 14 states kept (see the module docstring), or None."""
+    gcc = shutil.which("gcc")
+    if gcc is None or not ANCHOR.is_file():
+        return None
+    text = ANCHOR.read_text()
+    for old, new in _FULL_STATE_EDITS:
+        if text.count(old) != 1:
+            return None  # the anchor changed: no like-for-like variant
+        text = text.replace(old, new)
+    src, exe = tmp / "kernel_avx2_full.c", tmp / "kernel_avx2_full"
+    src.write_text(text)
+    cmd = [gcc, "-O3", "-march=native", "-ffp-contract=off", "-o", str(exe), str(src), "-lm"]
+    return exe if subprocess.run(cmd, capture_output=True).returncode == 0 else None
+
+
 def _run_anchor(exe: Path, periods: int) -> tuple[float, float, int]:
     out = subprocess.run([str(exe), str(N_BATCH), str(periods), str(B)], capture_output=True,
                          text=True, check=True).stdout
@@ -127,16 +160,22 @@ def _cpu() -> tuple[str, float, set[str]]:
     return name, mhz, flags
 
 
-def _compiled_flops_per_step() -> tuple[int, str]:
-    """Packed add/sub/mul instructions of one step of the SIMD lane loop, per lane."""
-    block = numba.njit(dyn._block_steps.py_func)  # a fresh compile: cached code has no asm
-    block(np.zeros(dyn.W_SIZE), dyn.mesh_tables(ModelParams(), 8), 8)
+def _compiled_flops_per_step(uniform: bool) -> tuple[int, str]:
+    """Packed add/sub/mul instructions of one step of a SIMD lane loop (per LANES lanes)."""
+    w, tab = np.zeros(dyn.W_SIZE), dyn.mesh_tables(ModelParams(), 8)
+    if uniform:  # a fresh compile: cached code has no asm
+        block = numba.njit(dyn._ublock_steps.py_func)
+        block(w, w[dyn.W_C * dyn.LANES : (dyn.W_C + dyn.NC) * dyn.LANES : dyn.LANES], tab, 8)
+    else:
+        block = numba.njit(dyn._block_steps.py_func)
+        block(w, tab, 8)
     asm = block.inspect_asm(block.signatures[0])
     packed = sum(len(re.findall(rf"\b{op}pd\b", asm)) for op in ("vmul", "vadd", "vsub"))
     scalar = sum(len(re.findall(rf"\b{op}sd\b", asm)) for op in ("vmul", "vadd", "vsub"))
     regs = "zmm" if "zmm" in asm else ("ymm" if "ymm" in asm else "xmm")
     fused = len(re.findall(r"\bvfn?m(add|sub)", asm))
-    return packed, f"{packed} packed add/sub/mul on {regs} per 4 lanes, {scalar} scalar, {fused} fma"
+    return packed, (f"{packed} packed add/sub/mul on {regs} per {dyn.LANES} lanes, {scalar} scalar "
+                    f"(once per step for all lanes if uniform), {fused} fma")
 
 
 def part1(args) -> None:
@@ -145,7 +184,9 @@ def part1(args) -> None:
     tab = dyn.mesh_tables(p, N_BATCH)
     P = args.periods
     om = np.ascontiguousarray((1.2 + 0.001 * np.arange(B))[:, None] * np.ones((1, P)))
-    cs = np.ascontiguousarray(np.repeat(p.pack()[None, :], B, axis=0))
+    cs = np.ascontiguousarray(np.repeat(p.pack()[None, :], B, axis=0))  # one shared row
+    cs_lane = cs.copy()  # rows that differ bitwise, the same work: the per-lane loop
+    cs_lane[1::2, dyn.C_FM] = np.nextafter(cs_lane[1::2, dyn.C_FM], np.inf)
     x0 = np.zeros((B, dyn.N_STATE))
     out = np.empty((B, P, dyn.N_STATE))
     out1 = np.empty((P, dyn.N_STATE))
@@ -154,41 +195,50 @@ def part1(args) -> None:
         for j in range(B):
             dyn.advance(x0[j].copy(), om[j], cs[j], tab, N_BATCH, out1)
 
-    def batch(n_threads):
+    def batch(n_threads, coefs=cs):
         numba.set_num_threads(n_threads)
-        dyn.advance_batch(x0.copy(), om, cs, tab, N_BATCH, out)
+        dyn.advance_batch(x0.copy(), om, coefs, tab, N_BATCH, out)
 
     t = time.perf_counter()
     scalar()
-    batch(1)
+    batch(1, cs_lane)
     batch(threads)
+    batch(1)
     warm = time.perf_counter() - t  # loads the cache (or compiles); not in any figure below
-    # the batch is bit-identical to the scalar kernel (asserted, not assumed)
+    # both lane loops are bit-identical to the scalar kernel (asserted, not assumed)
     ref = np.empty((P, dyn.N_STATE))
-    dyn.advance(x0[B - 1].copy(), om[B - 1], cs[B - 1], tab, N_BATCH, ref)
-    assert np.array_equal(out[B - 1], ref)
+    for coefs in (cs, cs_lane):
+        batch(1, coefs)
+        dyn.advance(x0[B - 1].copy(), om[B - 1], coefs[B - 1], tab, N_BATCH, ref)
+        assert np.array_equal(out[B - 1], ref)
 
     with tempfile.TemporaryDirectory() as tmp:
         exe, probe, msg = _build(Path(tmp))
-        times = {"scalar": [], "batch1": [], "batchN": [], "c_scalar": [], "c_avx2": [], "ghz": []}
+        full = _build_full_state(Path(tmp)) if exe is not None else None
+        keys = ("scalar", "batch1", "batch1_lane", "batchN", "c_scalar", "c_avx2", "c_scalar_full",
+                "c_avx2_full", "ghz")
+        times = {k: [] for k in keys}
         bad = 0
         for _ in range(args.repeats):  # interleaved rounds: every method sees the same load
             times["scalar"].append(best_of(scalar, 1))
             times["batch1"].append(best_of(lambda: batch(1), 1))
+            times["batch1_lane"].append(best_of(lambda: batch(1, cs_lane), 1))
             times["batchN"].append(best_of(lambda: batch(threads), 1))
-            if exe is not None:
-                cs_us, cv_us, nbad = _run_anchor(exe, P)
-                times["c_scalar"].append(cs_us)
-                times["c_avx2"].append(cv_us)
-                bad = max(bad, nbad)
+            for suffix, path in (("", exe), ("_full", full)):
+                if path is not None:
+                    cs_us, cv_us, nbad = _run_anchor(path, P)
+                    times["c_scalar" + suffix].append(cs_us)
+                    times["c_avx2" + suffix].append(cv_us)
+                    bad = max(bad, nbad)
             if probe is not None:
                 ghz = subprocess.run([str(probe)], capture_output=True, text=True).stdout
                 times["ghz"].append(float(ghz))
     numba.set_num_threads(threads)
 
     per = B * P
-    us = {k: min(v) / per * 1e6 for k, v in times.items() if v and k in ("scalar", "batch1", "batchN")}
-    for k in ("c_scalar", "c_avx2"):
+    us = {k: min(v) / per * 1e6 for k, v in times.items()
+          if v and k in ("scalar", "batch1", "batch1_lane", "batchN")}
+    for k in ("c_scalar", "c_avx2", "c_scalar_full", "c_avx2_full"):
         if times[k]:
             us[k] = min(times[k])
     name, mhz, flags = _cpu()
@@ -198,29 +248,42 @@ def part1(args) -> None:
     print(f"C anchor: {msg}")
     rows = [
         ("gear_env scalar kernel (dynamics.advance), 1 core", "scalar"),
-        ("gear_env SIMD batch (advance_batch), 1 core", "batch1"),
-        (f"gear_env SIMD batch (advance_batch), {threads} threads", "batchN"),
-        ("C anchor, scalar, gcc -O3", "c_scalar"),
-        ("C anchor, AVX2 4 lanes, gcc -O3", "c_avx2"),
+        ("gear_env SIMD batch, per-lane coefficients, 1 core", "batch1_lane"),
+        ("gear_env SIMD batch, uniform coefficients, 1 core", "batch1"),
+        (f"gear_env SIMD batch, uniform coefficients, {threads} threads", "batchN"),
+        ("C anchor as shipped (x13 only), scalar, gcc -O3", "c_scalar"),
+        ("C anchor as shipped (x13 only), AVX2 4 lanes", "c_avx2"),
+        ("C anchor, all 14 states kept, scalar, gcc -O3", "c_scalar_full"),
+        ("C anchor, all 14 states kept, AVX2 4 lanes", "c_avx2_full"),
     ]
-    print(f"{'kernel':50s} {'µs/traj-period':>15s} {'ns/RK4 step':>12s}")
+    print(f"{'kernel':58s} {'µs/traj-period':>15s} {'ns/RK4 step':>12s}")
     for label, key in rows:
         if key in us:
-            print(f"{label:50s} {us[key]:15.2f} {us[key] * 1e3 / N_BATCH:12.1f}")
-    print(f"SIMD batch (1 core) vs gear_env scalar: {us['scalar'] / us['batch1']:.2f}x faster; "
-          f"{threads} threads vs 1: {us['batch1'] / us['batchN']:.2f}x")
-    if "c_avx2" in us:
-        print(f"SIMD batch (1 core) vs C scalar: {us['c_scalar'] / us['batch1']:.2f}x "
-              f"(target >= 3); rate vs C AVX2: {us['c_avx2'] / us['batch1']:.2f} (target >= 0.8); "
-              f"C AVX2 vs C scalar: {us['c_scalar'] / us['c_avx2']:.2f}x; "
-              f"C lanes not bit-identical: {bad}")
-        print(f"gear_env scalar vs C scalar: {us['c_scalar'] / us['scalar']:.2f} of its rate")
+            print(f"{label:58s} {us[key]:15.2f} {us[key] * 1e3 / N_BATCH:12.1f}")
+    print(f"SIMD batch (1 core) vs gear_env scalar: {us['scalar'] / us['batch1']:.2f}x faster uniform, "
+          f"{us['scalar'] / us['batch1_lane']:.2f}x per-lane; uniform vs per-lane: "
+          f"{us['batch1_lane'] / us['batch1']:.2f}x; uniform, {threads} threads vs 1: "
+          f"{us['batch1'] / us['batchN']:.2f}x")
+    for suffix, what in (("", "as shipped"), ("_full", "all 14 states")):
+        if "c_avx2" + suffix not in us:
+            continue
+        c_s, c_v = us["c_scalar" + suffix], us["c_avx2" + suffix]
+        print(f"vs C anchor {what}: uniform batch {c_s / us['batch1']:.2f}x C scalar (target >= 3), "
+              f"{c_v / us['batch1']:.2f} of C AVX2's rate (target >= 0.8); per-lane batch "
+              f"{c_s / us['batch1_lane']:.2f}x C scalar, {c_v / us['batch1_lane']:.2f} of C AVX2; "
+              f"C AVX2 vs C scalar {c_s / c_v:.2f}x; gear_env scalar {c_s / us['scalar']:.2f} of C scalar")
+    if "c_avx2_full" not in us and exe is not None:
+        print("C anchor with all 14 states: not built (the anchor's text changed)")
+    if exe is not None:
+        print(f"C lanes not bit-identical: {bad}")
 
-    compiled, how = _compiled_flops_per_step()
+    compiled, how = _compiled_flops_per_step(uniform=True)
+    compiled_lane, how_lane = _compiled_flops_per_step(uniform=False)
     gflops = FLOPS_STEP * N_BATCH / (us["batch1"] * 1e-6) / 1e9
     print(f"flops per RK4 step: {FLOPS_STEP} as written (RHS {FLOPS_RHS} × 4 + stage updates "
-          f"{FLOPS_STEP - 4 * FLOPS_RHS}); compiled: {how}, i.e. {compiled} per lane-step "
-          "(coefficient-only products are hoisted, common subexpressions merged)")
+          f"{FLOPS_STEP - 4 * FLOPS_RHS}); compiled, uniform loop: {how}; per-lane loop: "
+          f"{how_lane} ({compiled} and {compiled_lane} per lane-step: common subexpressions merged, "
+          "coefficient-only products scalar in the uniform loop)")
     width = 8 if "avx512f" in flags else (4 if "avx2" in flags or "avx" in flags else 2)
     fma = 2 if "fma" in flags else 1
     units = 2
@@ -228,7 +291,8 @@ def part1(args) -> None:
     src = "measured by a chain of 3-cycle integer multiplies" if times["ghz"] else "cpuinfo 'cpu MHz'"
     peak = ghz * width * fma * units
     ceiling = ghz * 4 * units  # 256-bit add/mul on 2 ports, no contraction (bit-identity)
-    print(f"GFLOP/s, 1 core: {gflops:.1f} (as written), {compiled * N_BATCH / us['batch1'] / 1e3:.1f} "
+    print(f"GFLOP/s, uniform batch, 1 core: {gflops:.1f} (as written), "
+          f"{compiled * N_BATCH / us['batch1'] / 1e3:.1f} "
           f"(as compiled); SIMD batch on {threads} threads: {gflops * us['batch1'] / us['batchN']:.1f}")
     print(f"peak, 1 core: {peak:.1f} GFLOP/s = {ghz:.2f} GHz ({src}; cpuinfo says {mhz / 1e3:.2f}) "
           f"× {width} doubles ({'AVX-512' if width == 8 else 'AVX2'}) × {fma} (FMA) × {units} FMA units "

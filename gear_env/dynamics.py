@@ -253,10 +253,11 @@ advance_nb = _advance
 #     (a loop-invariant load from the work vector instead would make the loop vectoriser
 #     give up: it cannot prove that load independent of the lanes' state stores).
 # Both are the same IEEE operations in the same order as the scalar loop, so which one
-# runs never changes a bit. LANES = 4 (one ymm per value) is as fast as 8 or 16 lanes
-# per block in both loops on this AVX-512 host (numba's LLVM prefers 256-bit vectors;
-# measured with benchmarks/bench_kernel.py's lane sweep), and keeps the lane
-# primitives below shared by both loops.
+# runs never changes a bit. LANES = 4 (one ymm per value): numba's LLVM prefers 256-bit
+# vectors on AVX-512 hosts too, and 8 or 16 lanes per block of the uniform loop ran at
+# the same speed as 4 (2.05, 2.00 and 2.01 µs per trajectory-period, B = 64, N = 128,
+# best of 20 interleaved rounds in one process, 2026-12-14), so both loops share the
+# work-vector layout and the lane primitives below.
 
 LANES = 4
 W_C = N_STATE
