@@ -64,15 +64,18 @@ MIN_STEPS_PER_PERIOD = 8  # issue 2: fewer steps per period is refused
 # ----------------------------------------------------------------------------------
 #
 # `_rhs_s` takes the state as a 14-tuple of scalars and reads coefficient k at
-# ``c[cb + k * cs]``: a (NC,) row with (cb, cs) = (0, 1) for one trajectory, or the SIMD
-# block's work vector with (cb, cs) = (W_C · LANES + q, LANES) for lane q. It returns
-# the 14 derivatives as a tuple. Both loops (the scalar `_rk4_steps` and the lane loop
-# of `_block_steps`) call the same `_rk4_step_s`, which calls `_rhs_s` four times, so
-# the scalar and the SIMD forms compile to the same IEEE operations in the same order
-# (fastmath off: no fma contraction, no reassociation) and every lane is bit-identical
-# to the scalar run. Issue 13's per-lane "reading" flags are one more coefficient
-# ``c[cb + C_FLAG * cs]`` and a select here; a per-step Ω (issue 13) sets the lanes' step
-# constants (`set_lane_period_nb`) before each step instead of each period.
+# ``c[cb + k * cs]``: a (NC,) row with (cb, cs) = (0, 1) for one trajectory, the SIMD
+# block's work vector with (cb, cs) = (W_C · LANES + q, LANES) for lane q (per-lane
+# coefficients), or the block's shared row as a tuple of NC scalars with (cb, cs) =
+# (0, 1) (uniform coefficients). It returns the 14 derivatives as a tuple. All loops
+# (the scalar `_rk4_steps` and the two lane loops of `_lane_steps`) call the same
+# `_rk4_step_s`, which calls `_rhs_s` four times, so the scalar and the SIMD forms
+# compile to the same IEEE operations in the same order (fastmath off: no fma
+# contraction, no reassociation) and every lane is bit-identical to the scalar run.
+# Issue 13's per-lane "reading" flags are one more coefficient ``c[cb + C_FLAG * cs]``
+# and a select here (a blend in the per-lane loop, a select on a shared scalar in the
+# uniform one; `to_fixed_tuple(c, NC)` follows NC); a per-step Ω (issue 13) sets the
+# lanes' step constants (`set_lane_period_nb`) before each step instead of each period.
 
 @njit(cache=True, inline="always")
 def _backlash(x, b):
