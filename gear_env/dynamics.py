@@ -406,7 +406,8 @@ def advance_rows_nb(xs, omegas, cs, j0, j1, tab, n_steps, out, skip):
     The njit entry point for code that holds trajectories as rows (the vector env: one
     call per block inside its own ``prange``). Rows are bit-identical to `advance_nb`
     on each row alone, for any per-row Ω_k, coefficients and state; a row that blows
-    up (inf/NaN) does not touch the other lanes.
+    up (inf/NaN) does not touch the other lanes. A block whose rows of ``cs`` are equal
+    bit for bit runs the uniform-coefficient lane loop (checked once per block).
 
     Args:
         xs: (B, 14) states; rows j0..j1-1 are overwritten with the last period's end.
@@ -623,7 +624,8 @@ def period_map_batch(
         x0: (B, 14) initial states.
         omegas: (B, P) mesh frequencies per trajectory and period.
         coefs: (B, NC) packed coefficients (rows of ``ModelParams.pack()``), or one (NC,)
-            row shared by every trajectory.
+            row shared by every trajectory. Blocks whose rows are equal (always so for
+            one row) run the faster uniform-coefficient lane loop; the result is the same.
         tables: (2N+1, 4) ``mesh_tables(params, N)``, shared by the batch.
         steps_per_period: N; must match ``tables``.
         record: Keep only the last ``record`` points of each trajectory.
