@@ -33,7 +33,14 @@ from gear_env.noise import MIN_FREQUENCY_FRACTION
 from gear_env.params import STIFFNESS_MODES, ModelParams
 
 CONTROL_MODES = ("frequency", "damping", "both")
-SCENARIOS = ("constant", "run-up")
+SCENARIOS = ("constant", "run-up", "profile")
+OBSERVE_MODES = ("full", "x13")
+#: The plant draws of ``plant=``, in the order they are drawn from ``np_random``.
+PLANT_KEYS = ("mu", "xi_scale", "f_at", "stiffness")
+# Bounds of the plant draws: mu as MU_MAX; xi_scale and f_at keep every damping ratio
+# and the TE amplitude within 10x the paper's values (beyond: untested integrability).
+XI_SCALE_MAX = 10.0
+F_AT_MAX = 2.0
 
 # Observation scaling of the Poincaré points (x13, x14). Measured once with this model
 # (N = 128, ω = 0.2 .. 2.5 in steps of 0.05, variance 0 and 0.0522, 300 periods after a
@@ -120,6 +127,54 @@ def _pair(name: str, value: Any) -> tuple[float, float]:
     return (v.positive(f"{name}[0]", items[0]), v.positive(f"{name}[1]", items[1]))
 
 
+def _profile(value: Any) -> tuple[tuple[int, float], ...]:
+    """Parse ``profile=((step, ω0), ...)``: at least two knots, steps from 0 increasing."""
+    msg = "`profile` must be a sequence of at least two (step, omega0) knots with integer steps increasing from 0"
+    if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)) or len(value) < 2:
+        raise ValueError(f"{msg}, got {value!r}.")
+    knots = []
+    for j, knot in enumerate(value):
+        if isinstance(knot, (str, bytes)) or not isinstance(knot, (tuple, list)) or len(knot) != 2:
+            raise ValueError(f"{msg}, got {value!r}.")
+        step = v.integer_at_least(f"profile[{j}][0]", knot[0], 0)
+        knots.append((step, v.positive(f"profile[{j}][1]", knot[1])))
+    if knots[0][0] != 0 or any(b[0] <= a[0] for a, b in zip(knots, knots[1:])):
+        raise ValueError(f"{msg}, got {value!r}.")
+    return tuple(knots)
+
+
+def _plant(value: Any) -> tuple[tuple[str, Any], ...]:
+    """Parse ``plant=``: a dict of ranges (and stiffness modes), normalised to a tuple."""
+    if value is None:
+        return ()
+    if not isinstance(value, dict):
+        raise ValueError(f"`plant` must be None or a dict with keys in {PLANT_KEYS}, got {value!r}.")
+    unknown = set(value) - set(PLANT_KEYS)
+    if unknown:
+        raise ValueError(f"`plant` may hold the keys {PLANT_KEYS} only, got {sorted(unknown)!r}.")
+    bounds = {"mu": (0.0, MU_MAX), "xi_scale": (0.0, XI_SCALE_MAX), "f_at": (0.0, F_AT_MAX)}
+    out = []
+    for key in PLANT_KEYS:
+        if key not in value:
+            continue
+        spec = value[key]
+        if key == "stiffness":
+            modes = (spec,) if isinstance(spec, str) else spec
+            if not isinstance(modes, (tuple, list)) or not modes:
+                raise ValueError(f"`plant['stiffness']` must be a non-empty tuple of modes, got {spec!r}.")
+            out.append((key, tuple(v.choice(f"plant['stiffness'][{j}]", m, STIFFNESS_MODES)
+                                   for j, m in enumerate(modes))))
+            continue
+        if isinstance(spec, (str, bytes)) or not isinstance(spec, (tuple, list)) or len(spec) != 2:
+            raise ValueError(f"`plant[{key!r}]` must be a (low, high) range, got {spec!r}.")
+        lo = v.in_range(f"plant[{key!r}][0]", spec[0], *bounds[key])
+        hi = v.in_range(f"plant[{key!r}][1]", spec[1], *bounds[key])
+        if hi < lo:
+            raise ValueError(f"`plant[{key!r}]` must be a range with low <= high, got {spec!r}.")
+        out.append((key, (lo, hi)))
+    return tuple(out)
+
+
 def omega_min(steps_per_period: int) -> float:
     """Smallest ω0 whose RK4 map is stable at ``steps_per_period`` (see FASTEST_MODE)."""
     return 2.0 * np.pi * FASTEST_MODE / (2.0 * np.sqrt(2.0) * steps_per_period)
@@ -168,6 +223,11 @@ class EnvConfig:
     run_up: tuple[float, float] = (0.5, 1.6)
     run_up_steps: int = 256
     dispersion_window: int = 32
+    profile: tuple[tuple[int, float], ...] = ()
+    plant: tuple[tuple[str, Any], ...] = ()
+    observe: str = "full"
+    sensor_noise: float = 0.0
+    rate_limit: float | None = None
 
     @classmethod
     def build(cls, **kw: Any) -> EnvConfig:
@@ -198,6 +258,16 @@ class EnvConfig:
             _omega_in_range("omega0", omega0, n_steps)
         _omega_in_range("run_up[0]", run_up[0], n_steps)
         _omega_in_range("run_up[1]", run_up[1], n_steps)
+        profile = ()
+        if scenario == "profile":
+            profile = _profile(kw.get("profile"))
+            for j, (_, knot_omega) in enumerate(profile):
+                _omega_in_range(f"profile[{j}][1]", knot_omega, n_steps)
+        elif kw.get("profile") is not None:
+            raise ValueError(f"`profile` needs scenario='profile', got scenario={scenario!r}.")
+        rate_limit = kw.get("rate_limit")
+        if rate_limit is not None:
+            rate_limit = v.positive("rate_limit", rate_limit)
         cfg = cls(
             control=control,
             omega0=omega0,
@@ -215,6 +285,11 @@ class EnvConfig:
             run_up=run_up,
             run_up_steps=v.integer_at_least("run_up_steps", kw["run_up_steps"], 1),
             dispersion_window=v.integer_at_least("dispersion_window", kw["dispersion_window"], 2),
+            profile=profile,
+            plant=_plant(kw.get("plant")),
+            observe=v.choice("observe", kw.get("observe", "full"), OBSERVE_MODES),
+            sensor_noise=v.nonnegative("sensor_noise", kw.get("sensor_noise", 0.0)),
+            rate_limit=rate_limit,
         )
         return cfg
 
@@ -230,8 +305,20 @@ class EnvConfig:
 
     @property
     def obs_dim(self) -> int:
-        """Observation length: 2 K points, the last action, ω0 and D."""
+        """Observation length: 2 K points, the last action, ω0 and D ("x13": K, a, ω0)."""
+        if self.observe == "x13":
+            return self.history + self.n_act + 1
+        return self.full_obs_dim
+
+    @property
+    def full_obs_dim(self) -> int:
+        """Length of the full observation `_post` writes (the "full" mode's)."""
         return 2 * self.history + self.n_act + 2
+
+    @property
+    def stiffness_modes(self) -> tuple[str, ...]:
+        """The stiffness modes an episode may use: a row of ``Core.tables`` each."""
+        return dict(self.plant).get("stiffness", (self.stiffness,))
 
     @property
     def buffer_len(self) -> int:
@@ -253,13 +340,21 @@ class EnvConfig:
     def omega0_at(self, step: int, episode_omega0: float) -> float:
         """ω0 in force during agent step ``step`` (0 is the warm-up)."""
         if self.scenario == "run-up":
-            lo, hi = self.run_up
-            return lo + (hi - lo) * min(step / self.run_up_steps, 1.0)
+            # The two-knot profile ((0, lo), (run_up_steps, hi)).
+            return _interp(((0, self.run_up[0]), (self.run_up_steps, self.run_up[1])), step)
+        if self.scenario == "profile":
+            return _interp(self.profile, step)
         return episode_omega0
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Low and high float32 bounds of the observation (see the env's table)."""
         k, na = self.history, self.n_act
+        if self.observe == "x13":
+            low = np.full(self.obs_dim, -1.0, dtype=np.float32)
+            high = np.full(self.obs_dim, 1.0, dtype=np.float32)
+            low[:k] = -POINT_BOUND
+            high[:k] = POINT_BOUND
+            return low, high
         low = np.empty(self.obs_dim, dtype=np.float32)
         high = np.empty(self.obs_dim, dtype=np.float32)
         low[: 2 * k] = -POINT_BOUND
@@ -271,6 +366,43 @@ class EnvConfig:
         low[2 * k + na + 1] = 0.0
         high[2 * k + na + 1] = D_MAX
         return low, high
+
+
+def _interp(knots, step: int) -> float:
+    """ω0 at ``step`` on the piecewise-linear ``knots`` (held after the last one).
+
+    On segment (s0, w0) → (s1, w1) it is w0 + (w1 - w0) min((step - s0) / (s1 - s0), 1):
+    for the two knots of "run-up" exactly the ramp's arithmetic of v0.
+    """
+    j = 0
+    while j + 2 < len(knots) and step >= knots[j + 1][0]:
+        j += 1
+    (s0, w0), (s1, w1) = knots[j], knots[j + 1]
+    return w0 + (w1 - w0) * min((step - s0) / (s1 - s0), 1.0)
+
+
+def sample_plant(cfg: EnvConfig, rng: np.random.Generator, base: ModelParams):
+    """Draw an episode's plant of ``plant=`` from ``rng``, in the order of PLANT_KEYS.
+
+    Each range is drawn ``rng.uniform(lo, hi)`` and the stiffness mode
+    ``rng.integers(len(modes))``; an absent key is not drawn and keeps ``base``'s value.
+    ``xi_scale`` multiplies every damping ratio ξ_i1, ξ_i2 (the stiffnesses k_i2 =
+    k71 ξ_i2 / ξ71 are unchanged by a common factor).
+
+    Returns:
+        ``(params, row)``: the episode's ModelParams and its ``Core.tables`` row.
+    """
+    spec = dict(cfg.plant)
+    mu = float(rng.uniform(*spec["mu"])) if "mu" in spec else base.mu
+    scale = float(rng.uniform(*spec["xi_scale"])) if "xi_scale" in spec else 1.0
+    f_at = float(rng.uniform(*spec["f_at"])) if "f_at" in spec else base.f_at
+    modes = cfg.stiffness_modes
+    row = int(rng.integers(len(modes))) if "stiffness" in spec else 0
+    params = dataclasses.replace(
+        base, mu=mu, f_at=f_at, stiffness=modes[row],
+        xi1=tuple(x * scale for x in base.xi1), xi2=tuple(x * scale for x in base.xi2),
+    )
+    return params, row
 
 
 # ----------------------------------------------------------------------------------
@@ -325,13 +457,13 @@ def sample_episode(
         variance = cfg.variance[0]
     else:
         variance = cfg.variance[int(rng.integers(len(cfg.variance)))]
-    if cfg.scenario == "run-up":
+    if cfg.scenario in ("run-up", "profile"):
         if "omega0" in options:
             raise ValueError(
-                f"`options['omega0']` cannot be set under scenario 'run-up' (ω0 follows "
-                f"`run_up`), got {options['omega0']!r}."
+                f"`options['omega0']` cannot be set under scenario {cfg.scenario!r} (ω0 "
+                f"follows the speed profile), got {options['omega0']!r}."
             )
-        return cfg.run_up[0], variance
+        return cfg.omega0_at(0, 0.0), variance
     spec = cfg.omega0
     if "omega0" in options:
         spec = _number_or_range("options['omega0']", options["omega0"], allow_name="chaotic")
@@ -741,6 +873,11 @@ class EnvState:
         d, period, diverged, effort, dxi, rate: (n,) results of the last step.
         omegas, delta: (n, P) Ω_k and Δω_k of the last step's periods.
         started: (n,) bool, whether each env has been reset.
+        plant: (n, 4) the episode's plant draws (μ, xi_scale, f_at, stiffness row);
+            the defaults' values when ``plant=`` is not used.
+        srng: The n generators of the sensor noise of ``observe="x13"`` (seeded from
+            ``np_random`` at reset, a stream apart from Δω's; None otherwise).
+        snoise: (n, K) the sensor noise of the K x13 readings in the observation.
     """
 
     x: np.ndarray
@@ -770,6 +907,9 @@ class EnvState:
     omegas: np.ndarray
     delta: np.ndarray
     started: np.ndarray
+    plant: np.ndarray
+    srng: list
+    snoise: np.ndarray
 
     @classmethod
     def empty(cls, cfg: EnvConfig, n: int, coef: np.ndarray) -> EnvState:
@@ -787,7 +927,8 @@ class EnvState:
             kpi=np.zeros((n, N_KPI)), d=np.zeros(n), period=np.zeros(n, dtype=np.int64),
             diverged=np.zeros(n, dtype=np.bool_), effort=np.zeros(n), dxi=np.zeros(n),
             rate=np.zeros(n), omegas=np.ones((n, p)), delta=np.zeros((n, p)),
-            started=np.zeros(n, dtype=np.bool_),
+            started=np.zeros(n, dtype=np.bool_), plant=np.zeros((n, 4)), srng=[None] * n,
+            snoise=np.zeros((n, cfg.history)),
         )
 
     @property
@@ -802,14 +943,14 @@ class EnvState:
         out = {}
         for f in dataclasses.fields(self):
             val = getattr(self, f.name)
-            out[f.name] = copy.deepcopy(val) if f.name == "rng" else val.copy()
+            out[f.name] = copy.deepcopy(val) if f.name in ("rng", "srng") else val.copy()
         return EnvState(**out)
 
     def check_like(self, other: EnvState) -> None:
         """Raise ``ValueError`` unless ``other`` has this state's layout."""
         for f in dataclasses.fields(self):
             mine, theirs = getattr(self, f.name), getattr(other, f.name, None)
-            if f.name == "rng":
+            if f.name in ("rng", "srng"):
                 ok = isinstance(theirs, list) and len(theirs) == len(mine)
             elif f.name == "z":
                 ok = (isinstance(theirs, np.ndarray) and theirs.ndim == 2
@@ -836,8 +977,10 @@ class Core:
                  lyapunov_weight: float, limit: int, parallel: bool):
         self.cfg = cfg
         self.params = params
-        # One table per stiffness mode an episode may use (today: the env's one).
-        self.tables = np.ascontiguousarray(dyn.mesh_tables(params, cfg.steps_per_period)[None])
+        # One table per stiffness mode an episode may use (cfg.stiffness_modes).
+        self.tables = np.ascontiguousarray(np.stack([
+            dyn.mesh_tables(dataclasses.replace(params, stiffness=m), cfg.steps_per_period)
+            for m in cfg.stiffness_modes]))
         self.coef = params.pack()
         self.state = EnvState.empty(cfg, n, self.coef)
         self.reward_mode = REWARDS.index(reward)
@@ -851,6 +994,10 @@ class Core:
         self.ypts = np.empty((n, p, dyn.N_STATE)) if self.reward_mode == 1 else self.pts
         self.ratios = np.zeros((n, MAX_PERIOD))  # a row per env: threads share none
         self.status = np.zeros(n, dtype=np.int64)
+        # observe="x13": `_post` writes the full observation here; `sense` builds obs.
+        self.sensed = cfg.observe == "x13"
+        self.full_obs = (np.zeros((n, cfg.full_obs_dim), dtype=np.float32) if self.sensed
+                         else None)
 
     # ------------------------------------------------------------------ the stream
     def refill(self, i: int) -> None:
@@ -902,6 +1049,14 @@ class Core:
             rng = rngs[j]
             s.rng[i] = rng
             omega0, variance = sample_episode(cfg, rng, self.params, per_env[j])
+            # Then the plant, then the sensor's seed, then the Δω stream (refill).
+            if cfg.plant:
+                params, row = sample_plant(cfg, rng, self.params)
+            else:
+                params, row = self.params, 0
+            s.plant[i] = (params.mu, params.xi1[0] / self.params.xi1[0], params.f_at, row)
+            if self.sensed:
+                s.srng[i] = np.random.default_rng(int(rng.integers(2**63)))
             s.episode_omega0[i] = omega0
             s.variance[i] = variance
             s.sd[i] = float(np.sqrt(variance))
@@ -912,8 +1067,8 @@ class Core:
             s.zpos[i] = 0
             if s.sd[i] > 0.0:
                 self.refill(i)
-            s.coef[i] = self.coef
-            s.tab_index[i] = 0
+            s.coef[i] = params.pack() if cfg.plant else self.coef
+            s.tab_index[i] = row
             s.x[i] = 0.0
             s.win[i] = 0.0
             s.kpi[i] = 0.0
@@ -933,7 +1088,7 @@ class Core:
         p = cfg.periods_per_step
         for j, i in enumerate(idx):
             d, period, diverged = _post(
-                pts[j], s.win[i], s.obs[i], s.a[i], s.omega0_n[i], cfg.history,
+                pts[j], s.win[i], self._obs_row(i), s.a[i], s.omega0_n[i], cfg.history,
                 cfg.dispersion_window, MAX_PERIOD, FLOOR, HINT_TOL, OBS_CENTER[0],
                 OBS_CENTER[1], OBS_SCALE[0], OBS_SCALE[1], self.ratios[i],
             )
@@ -941,7 +1096,14 @@ class Core:
             # warmup_periods >= periods_per_step: the last step's worth of periods
             s.omegas[i] = omegas[j, w - p :]
             s.delta[i] = delta[j, w - p :]
+            if self.sensed:
+                s.snoise[i] = s.srng[i].normal(0.0, cfg.sensor_noise, cfg.history)
+                sense(cfg, s, i)
         return pts, omegas, delta
+
+    def _obs_row(self, i: int) -> np.ndarray:
+        """Where `_post` writes env i's full observation."""
+        return self.full_obs[i] if self.sensed else self.state.obs[i]
 
     # ------------------------------------------------------------------ step
     def run(self, run: np.ndarray, do_pre: bool, rewards, terminated,
@@ -949,10 +1111,11 @@ class Core:
         """Call the step core (serial or parallel) on the envs ``run``: (n_refill, n_bad)."""
         s, cfg = self.state, self.cfg
         fn = step_parallel if self.parallel else step_serial
+        obs = self.full_obs if self.sensed else s.obs
         return fn(run, do_pre, self.a_in, s.a, cfg.mode, s.omega0, cfg.max_detuning,
            cfg.max_damping, s.sd, s.z, s.zlen, s.zpos, s.delta, s.omegas, s.coef,
            self.status, s.effort, s.dxi, s.x, self.tables, s.tab_index,
-           cfg.steps_per_period, self.pts, s.win, s.obs, s.omega0_n, cfg.history,
+           cfg.steps_per_period, self.pts, s.win, obs, s.omega0_n, cfg.history,
            cfg.dispersion_window, s.d, s.period, s.diverged, cfg.effort_weight, s.t,
            self.limit, rewards, terminated, truncated, self.ratios, self.reward_mode,
            self.lyapunov_weight, s.y, self.ypts, s.rate, self.record_kpis, s.kpi)
@@ -965,7 +1128,13 @@ class Core:
                 (the core checks every action before it draws or advances anything).
         """
         s, cfg = self.state, self.cfg
-        if cfg.scenario == "run-up":
+        if cfg.rate_limit is not None:
+            # The applied action moves at most rate_limit towards the (clipped) command;
+            # NaN stays NaN and is refused below.
+            r = cfg.rate_limit
+            cmd = np.clip(self.a_in[active], -1.0, 1.0)
+            self.a_in[active] = np.clip(cmd, s.a[active] - r, s.a[active] + r)
+        if cfg.scenario in ("run-up", "profile"):
             saved = (s.omega0.copy(), s.omega0_n.copy())
             for i in np.flatnonzero(active):
                 s.omega0[i] = cfg.omega0_at(int(s.t[i]) + 1, s.episode_omega0[i])
@@ -976,7 +1145,7 @@ class Core:
         else:
             n_refill, n_bad = self.run(active, True, rewards, terminated, truncated)
         if n_bad:
-            if cfg.scenario == "run-up":
+            if cfg.scenario in ("run-up", "profile"):
                 s.omega0[:], s.omega0_n[:] = saved
             raise ValueError(f"`action` must be finite, got {self.a_in[active].tolist()!r}.")
         if n_refill:
@@ -987,6 +1156,12 @@ class Core:
                 self.refill(i)
                 self.draw(i, self.a_in[i], s.delta[i], s.omegas[i])
             self.run(refill, False, rewards, terminated, truncated)
+        if self.sensed:
+            m = min(cfg.periods_per_step, cfg.history)
+            for i in np.flatnonzero(active):
+                s.snoise[i, : cfg.history - m] = s.snoise[i, m:].copy()
+                s.snoise[i, cfg.history - m :] = s.srng[i].normal(0.0, cfg.sensor_noise, m)
+                sense(cfg, s, i)
 
     def kpis(self, i: int = 0) -> dict[str, float]:
         """The physical KPIs of env i's controlled periods so far (NaN before any).
@@ -1015,13 +1190,33 @@ def reobserve(cfg: EnvConfig, state: EnvState) -> None:
     """
     none = np.empty((0, dyn.N_STATE))
     ratios = np.zeros(MAX_PERIOD)
+    full = np.zeros(cfg.full_obs_dim, dtype=np.float32)
     for i in range(state.num_envs):
         d, period, _ = _post(
-            none, state.win[i], state.obs[i], state.a[i], state.omega0_n[i], cfg.history,
+            none, state.win[i], full if cfg.observe == "x13" else state.obs[i], state.a[i], state.omega0_n[i], cfg.history,
             cfg.dispersion_window, MAX_PERIOD, FLOOR, HINT_TOL, OBS_CENTER[0],
             OBS_CENTER[1], OBS_SCALE[0], OBS_SCALE[1], ratios,
         )
         state.d[i], state.period[i] = d, period
+        if cfg.observe == "x13":
+            sense(cfg, state, i)
+
+
+def sense(cfg: EnvConfig, state: EnvState, i: int) -> None:
+    """The observation of ``observe="x13"`` of env i, from its window and sensor noise.
+
+    ``obs = [(x13_k + ε_k - c13) / s13 for the last K points (clipped to ±POINT_BOUND),
+    the applied action, ω0 as observed]``, with ε_k ~ N(0, sensor_noise²) in
+    half-backlash units (``state.snoise``).
+    """
+    k = cfg.history
+    x13 = state.win[i, -k:, 0] + state.snoise[i]
+    z = (x13 - OBS_CENTER[0]) / OBS_SCALE[0]
+    z = np.where(np.isnan(z), POINT_BOUND, z)  # as _clip_finite
+    obs = state.obs[i]
+    obs[:k] = np.clip(z, -POINT_BOUND, POINT_BOUND)
+    obs[k : k + cfg.n_act] = state.a[i]
+    obs[k + cfg.n_act] = state.omega0_n[i]
 
 
 def omega0_obs(omega0: float) -> float:

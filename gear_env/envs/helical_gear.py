@@ -218,6 +218,11 @@ class HelicalGearEnv(gym.Env):
         run_up: tuple[float, float] = (0.5, 1.6),
         run_up_steps: int = 256,
         dispersion_window: int = 32,
+        profile: tuple[tuple[int, float], ...] | None = None,
+        plant: dict[str, Any] | None = None,
+        observe: str = "full",
+        sensor_noise: float = 0.0,
+        rate_limit: float | None = None,
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         render_mode: str | None = None,
@@ -228,7 +233,8 @@ class HelicalGearEnv(gym.Env):
             periods_per_step=periods_per_step, steps_per_period=steps_per_period,
             history=history, warmup_periods=warmup_periods, effort_weight=effort_weight,
             scenario=scenario, run_up=run_up, run_up_steps=run_up_steps,
-            dispersion_window=dispersion_window,
+            dispersion_window=dispersion_window, profile=profile, plant=plant,
+            observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
         )
         reward = v.choice("reward", reward, cm.REWARDS)
         lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)
