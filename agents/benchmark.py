@@ -92,6 +92,27 @@ def reference_score(metric: str = "regular_fraction", *, episodes: int = DEFAULT
     return normalize
 
 
+def suite_score(env_id: str) -> Normalizer:
+    """The normaliser of a suite task: ``gear_env.suite.normalized_score`` on ``env_id``.
+
+    Scores against the published references of the suite (not this run's own
+    classical runs, which ``references`` still receives), clipped to ``SCORE_CLIP``;
+    a diverged evaluation (no finite regular fraction) scores ``SCORE_CLIP[0]``.
+    """
+    from gear_env import suite
+
+    suite.get(env_id)
+
+    def normalize(metrics: Mapping[str, Any], references: Mapping[str, Mapping[str, Any]]) -> float:
+        x = metrics.get("regular_fraction")
+        if x is None or not math.isfinite(float(x)):
+            return SCORE_CLIP[0]
+        return float(np.clip(suite.normalized_score(env_id, float(x)), *SCORE_CLIP))
+
+    normalize.__qualname__ = f"suite_score({env_id!r})"
+    return normalize
+
+
 @dataclasses.dataclass(frozen=True)
 class Task:
     """One benchmark task: where agents train, where they are tested, how runs score.
@@ -163,8 +184,9 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES) -> list[Task]:
 
     Each task trains on the suite task's train id and tests on one of its test ids, from
     that split's ``eval_seed``; the registered defaults *are* the configuration, so
-    both kwargs are empty. Until the suite publishes a ``normalized_score``, runs are
-    scored by :func:`reference_score` (replace ``normalize`` to use the suite's).
+    both kwargs are empty. Runs are scored by :func:`suite_score`: the suite's
+    ``normalized_score`` of the test split (0 = no control, 1 = the best classical
+    controller of ``gear_env/suite_reference.json``), clipped to ``SCORE_CLIP``.
     """
     from gear_env import suite
 
@@ -179,7 +201,7 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES) -> list[Task]:
                 ctl = (*ctl, "max-damping")
             tasks.append(Task(f"{name}-{test.split}", train.id, {}, test.id, {},
                               eval_seed=test.eval_seed, episodes=episodes,
-                              normalize=reference_score(episodes=episodes),
+                              normalize=suite_score(test.id),
                               controller_options={"delayed-feedback": dict(DELAYED_FEEDBACK[mode])},
                               controllers=ctl))
     return tasks

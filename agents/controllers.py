@@ -107,7 +107,8 @@ class EnvInfo:
         """Read the layout from a ``HelicalGearEnv`` (wrapped or not).
 
         The observation is ``gear_env.envs._common``'s: K interleaved scaled points
-        (x13, x14), oldest first, then the last action, the normalised ω0 and D.
+        (x13, x14), oldest first, then the last action, the normalised ω0 and D; under
+        ``observe="x13"`` K scaled x13 readings, the last action and ω0.
         """
         from gear_env.envs import _common as ec
 
@@ -116,6 +117,8 @@ class EnvInfo:
         spec = getattr(env, "spec", None)
         steps = getattr(spec, "max_episode_steps", None) or 256
         k, na = cfg.history, cfg.n_act
+        # observe="x13": K sensed x13 values, the action and ω0 (no x14, no D).
+        x13_only = getattr(cfg, "observe", "full") == "x13"
         return cls(
             control=cfg.control,
             action_dim=na,
@@ -124,10 +127,10 @@ class EnvInfo:
             max_detuning=float(cfg.max_detuning),
             max_damping=float(cfg.max_damping),
             history=int(k),
-            x13_slice=tuple(2 * j for j in range(k)),
+            x13_slice=tuple(j if x13_only else 2 * j for j in range(k)),
             x13_centre=float(ec.OBS_CENTER[0]),
             x13_scale=float(ec.OBS_SCALE[0]),
-            omega0_index=2 * k + na,
+            omega0_index=(k if x13_only else 2 * k) + na,
             omega0_centre=float(ec.OMEGA_REF),
             omega0_scale=float(ec.OMEGA_REF),
             omega0=cfg.omega0,

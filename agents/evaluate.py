@@ -613,8 +613,9 @@ def build_parser():
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="env keywords, e.g. omega0=1.2 variance=0.00522 control=damping")
     p.add_argument("--episodes", type=int, default=10, help="episodes (default 10)")
-    p.add_argument("--seed", type=int, default=HELD_OUT_SEED,
-                   help=f"first episode seed (default {HELD_OUT_SEED}, held out from training)")
+    p.add_argument("--seed", type=int, default=None,
+                   help=f"first episode seed (default: a suite id's eval_seed, else "
+                        f"{HELD_OUT_SEED}; held out from training)")
     p.add_argument("--gain", type=float, default=None, help="delayed-feedback gain K")
     p.add_argument("--delay", type=int, default=None, help="delayed-feedback delay p")
     p.add_argument("--stochastic", action="store_true",
@@ -640,6 +641,11 @@ def main(argv: list[str] | None = None) -> int:
             trained = SB3Agent(args.agent[4:]).config.get("env_kwargs") or {}
             env_kwargs = {**{k: x for k, x in trained.items() if k in MODEL_KEYS}, **env_kwargs}
         episodes = v.integer_at_least("--episodes", args.episodes, 1)
+        from gear_env import suite
+
+        if args.seed is None:
+            is_suite = args.env in {x.id for x in suite.SPLITS}
+            args.seed = suite.get(args.env).eval_seed if is_suite else HELD_OUT_SEED
         seed = v.integer_at_least("--seed", args.seed, 0)
         env = make_env(args.env, env_kwargs)
         options = {k: getattr(args, k) for k in ("gain", "delay") if getattr(args, k) is not None}
@@ -655,13 +661,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"agents.evaluate: error: {exc}", file=sys.stderr)
         return 2
     summary = result.to_dict()
+    if args.env in {x.id for x in suite.SPLITS} and not env_kwargs:
+        # A suite id as registered: its score against the published references.
+        summary["normalized_score"] = suite.normalized_score(args.env, result.regular_fraction)
     if args.plot:
         print(f"figure: {args.plot}")
     if args.json:
         print(json.dumps(summary))
     else:
-        for key in JSON_KEYS:
-            print(f"{key:>26}: {summary[key]}")
+        for key in (*JSON_KEYS, "normalized_score"):
+            if key in summary:
+                print(f"{key:>26}: {summary[key]}")
     return 0
 
 

@@ -13,12 +13,12 @@ field of each :class:`Split`, and ``gear-env suite`` prints the table:
 - ``Windows``: generalisation over the chaotic ω windows: train in 1.19–1.23, test in
   the held-out window 1.53–1.58 and in the extrapolated range 1.24–1.28.
 - ``RunUp``: a speed profile that runs up into a chaotic window, dwells there while
-  crossing it slowly, and coasts down; the test profile crosses the other window.
+  crossing it slowly, and coasts down; the test profile dwells in the other window.
 - ``Plant``: an unknown plant. μ, the damping ratios, f_at and the stiffness mode are
   drawn per episode and hidden from the agent; the test ranges are held out.
 - ``Sensing``: only x13 (the transmission error) is observed, with sensor noise, and the
   actuator is rate-limited; the test split has more sensor noise and other ω0.
-- ``Damping``: damping control with a budget (Δξ ≤ 0.007) small enough that random
+- ``Damping``: damping control with a budget (Δξ ≤ 0.005) small enough that random
   damping does not regularise the gear.
 
 Why these numbers: the windows are those of
@@ -27,7 +27,13 @@ Why these numbers: the windows are those of
 damping or a smaller f_at make it periodic by itself, which would make the task
 trivial); the difficulty of each test split (``no-control`` and ``random`` at most 0.3
 closed-loop regular) is measured by ``python -m agents.suite_reference`` and reported
-in the README's suite table.
+in the README's suite table, and written to ``gear_env/suite_reference.json``, which
+:func:`normalized_score` reads.
+
+Redesigned after that measurement (10 episodes from each test split's eval seed):
+the RunUp test profile (first 1.45 → 1.52 → 1.59 → 1.50: random control 0.4 regular)
+now dwells in the core of the window, 1.535 → 1.575; the Damping budget (first
+0.007: random damping 0.4 regular on the test split) is now 0.005 on both splits.
 """
 
 from __future__ import annotations
@@ -56,7 +62,14 @@ _NOISE = 0.00522  # paper: the middle variance level
 # Speed profiles, as (agent step, ω0) knots joined linearly: a run-up of 32 steps into
 # the window, a slow crossing of 192 steps, and a coast-down of 32 steps.
 _PROFILE_TRAIN = ((0, 1.10), (32, 1.19), (224, 1.27), (256, 1.15))
-_PROFILE_TEST = ((0, 1.45), (32, 1.52), (224, 1.59), (256, 1.50))
+# The test profile dwells inside 1.535–1.575, the core of the held-out window 1.52–1.59:
+# the first design (1.45 → 1.52 → 1.59 → 1.50, as the train profile's shape) left
+# random control 4/10 regular episodes (measured by agents.suite_reference), above
+# the difficulty bound 0.3; this one measured 0.1 (no control) and 0.2 (random).
+_PROFILE_TEST = ((0, 1.48), (24, 1.535), (232, 1.575), (256, 1.50))
+# The damping budget Δξ ≤ 0.005: with 0.007 random damping regularised 4/10 episodes of
+# the held-out window (max-damping 7/10); with 0.005 random measured 0.1.
+_DAMPING_BUDGET = 0.005
 
 # Per-episode plant draws (hidden from the agent): uniform ranges, and the stiffness
 # mode with equal probability. ``xi_scale`` multiplies every damping ratio ξ_i1, ξ_i2.
@@ -132,17 +145,19 @@ SPLITS: tuple[Split, ...] = (
         "ω0 ~ U(1.24, 1.28), extrapolated", omega0=_EXTRAPOLATED, variance=_NOISE,
     ),
     _split(
-        "RunUp", "train", "Keep the gear periodic while the speed runs up into, across and out of a chaotic window.",
+        "RunUp", "train",
+        "Keep the gear periodic while the speed runs up into, across and out of a chaotic window.",
         "ω0 profile 1.10 → 1.19 → 1.27 → 1.15", eval_seed=1_000_000,
         scenario="profile", profile=_PROFILE_TRAIN, variance=_NOISE,
     ),
     _split(
-        "RunUp", "test", "The same manoeuvre across the held-out window 1.52–1.59.",
-        "ω0 profile 1.45 → 1.52 → 1.59 → 1.50, never trained on",
+        "RunUp", "test", "The same manoeuvre inside the held-out window 1.52–1.59.",
+        "ω0 profile 1.48 → 1.535 → 1.575 → 1.50, never trained on",
         scenario="profile", profile=_PROFILE_TEST, variance=_NOISE,
     ),
     _split(
-        "Plant", "train", "Regularise a gear whose friction, damping, TE amplitude and stiffness are unknown.",
+        "Plant", "train",
+        "Regularise a gear whose friction, damping, TE amplitude and stiffness are unknown.",
         "μ ∈ [0, 0.3], ξ × [0.85, 1.05], f_at ∈ [0.2, 0.23], stiffness mode, hidden; ω0 ∈ [1.19, 1.23]",
         eval_seed=1_000_000, omega0=_TRAIN_WINDOW, variance=_NOISE, plant=_PLANT_TRAIN,
     ),
@@ -163,13 +178,13 @@ SPLITS: tuple[Split, ...] = (
         omega0=_EXTRAPOLATED, variance=_NOISE, observe="x13", sensor_noise=0.04, rate_limit=0.1,
     ),
     _split(
-        "Damping", "train", "Regularise the gear with a small damping budget, Δξ ≤ 0.007.",
-        "ω0 ∈ [1.19, 1.23]", eval_seed=1_000_000, control="damping", max_damping=0.007,
+        "Damping", "train", "Regularise the gear with a small damping budget, Δξ ≤ 0.005.",
+        "ω0 ∈ [1.19, 1.23]", eval_seed=1_000_000, control="damping", max_damping=_DAMPING_BUDGET,
         omega0=_TRAIN_WINDOW, variance=_NOISE,
     ),
     _split(
         "Damping", "test", "The damping budget on the held-out window 1.53–1.58.",
-        "ω0 ∈ [1.53, 1.58], never trained on", control="damping", max_damping=0.007,
+        "ω0 ∈ [1.53, 1.58], never trained on", control="damping", max_damping=_DAMPING_BUDGET,
         omega0=_HELD_OUT_WINDOW, variance=_NOISE,
     ),
 )
@@ -200,6 +215,55 @@ def splits_of(task: str) -> tuple[Split, ...]:
     if not found:
         raise ValueError(f"`task` must be one of {', '.join(TASKS)}, got {task!r}.")
     return found
+
+
+#: The reference scores of ``python -m agents.suite_reference`` (package data).
+REFERENCE_FILE = "suite_reference.json"
+_REFERENCES: dict[str, Any] = {}
+
+
+def references() -> dict[str, Any]:
+    """The measured reference JSON (``gear_env/suite_reference.json``), read once.
+
+    ``references()["references"][env_id]`` holds ``no_control``, ``random``, ``best``
+    (the best classical controller's name), ``best_regular_fraction`` and ``open``;
+    ``references()["splits"][env_id][controller]`` every controller's measurement.
+    """
+    if not _REFERENCES:
+        from importlib.resources import files
+
+        _REFERENCES.update(json.loads(files("gear_env").joinpath(REFERENCE_FILE).read_text()))
+    return _REFERENCES
+
+
+def normalized_score(env_id: str, regular_fraction: float) -> float:
+    """The suite's score of a closed-loop regular fraction on split ``env_id``.
+
+    ``score = (m − m_nc) / max(m_best − m_nc, 1 / episodes)``: 0 is no control's
+    regular fraction on that split and 1 the best classical controller's (both from
+    the reference JSON, measured over ``episodes`` = 10 episodes from the split's
+    ``eval_seed``). The degenerate case: where the best classical controller beats no
+    control by less than one episode in ``episodes`` (on this suite: Plant, where
+    nothing classical regularises), the gap is floored at ``1 / episodes``, so the score
+    counts the episodes gained over no control instead of dividing by ~0. The score is
+    not clipped (``agents.benchmark`` clips its aggregate inputs).
+
+    Raises:
+        ValueError: If ``env_id`` is not a suite id or ``regular_fraction`` is not a
+            number in [0, 1].
+    """
+    from gear_env import _validate as v
+
+    get(env_id)
+    m = v.in_range("regular_fraction", regular_fraction, 0.0, 1.0)
+    data = references()
+    ref = data["references"].get(env_id)
+    if ref is None:
+        raise ValueError(f"`env_id` {env_id!r} has no reference scores in {REFERENCE_FILE}; "
+                         f"run python -m agents.suite_reference --resume.")
+    base = float(ref["no_control"])
+    gap = max(float(ref["best_regular_fraction"]) - base, 1.0 / int(data["episodes"]))
+    return (m - base) / gap
 
 
 def register_all() -> None:
@@ -243,5 +307,6 @@ def register(subparsers) -> None:
             "works with gymnasium.make as it is: its registered defaults are the task."
         ),
     )
-    p.add_argument("--json", action="store_true", help='print a JSON list of {"id", "task", "split", "description"}')
+    p.add_argument("--json", action="store_true",
+                   help='print a JSON list of {"id", "task", "split", "description"}')
     p.set_defaults(func=_suite)

@@ -129,7 +129,8 @@ def _pair(name: str, value: Any) -> tuple[float, float]:
 
 def _profile(value: Any) -> tuple[tuple[int, float], ...]:
     """Parse ``profile=((step, ω0), ...)``: at least two knots, steps from 0 increasing."""
-    msg = "`profile` must be a sequence of at least two (step, omega0) knots with integer steps increasing from 0"
+    msg = ("`profile` must be a sequence of at least two (step, omega0) knots with integer "
+           "steps increasing from 0")
     if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)) or len(value) < 2:
         raise ValueError(f"{msg}, got {value!r}.")
     knots = []
@@ -138,7 +139,7 @@ def _profile(value: Any) -> tuple[tuple[int, float], ...]:
             raise ValueError(f"{msg}, got {value!r}.")
         step = v.integer_at_least(f"profile[{j}][0]", knot[0], 0)
         knots.append((step, v.positive(f"profile[{j}][1]", knot[1])))
-    if knots[0][0] != 0 or any(b[0] <= a[0] for a, b in zip(knots, knots[1:])):
+    if knots[0][0] != 0 or any(b[0] <= a[0] for a, b in zip(knots, knots[1:], strict=False)):
         raise ValueError(f"{msg}, got {value!r}.")
     return tuple(knots)
 
@@ -390,7 +391,8 @@ def sample_plant(cfg: EnvConfig, rng: np.random.Generator, base: ModelParams):
     k71 ξ_i2 / ξ71 are unchanged by a common factor).
 
     Returns:
-        ``(params, row)``: the episode's ModelParams and its ``Core.tables`` row.
+        ``(params, draws)``: the episode's ModelParams and ``(μ, xi_scale, f_at, row)``
+        (``row``: its ``Core.tables`` row), as ``EnvState.plant`` keeps them.
     """
     spec = dict(cfg.plant)
     mu = float(rng.uniform(*spec["mu"])) if "mu" in spec else base.mu
@@ -398,11 +400,16 @@ def sample_plant(cfg: EnvConfig, rng: np.random.Generator, base: ModelParams):
     f_at = float(rng.uniform(*spec["f_at"])) if "f_at" in spec else base.f_at
     modes = cfg.stiffness_modes
     row = int(rng.integers(len(modes))) if "stiffness" in spec else 0
-    params = dataclasses.replace(
-        base, mu=mu, f_at=f_at, stiffness=modes[row],
-        xi1=tuple(x * scale for x in base.xi1), xi2=tuple(x * scale for x in base.xi2),
+    return plant_params(base, mu, scale, f_at, modes[row]), (mu, scale, f_at, row)
+
+
+def plant_params(base: ModelParams, mu: float, xi_scale: float, f_at: float,
+                 stiffness: str) -> ModelParams:
+    """``base`` with μ, f_at and the stiffness mode set and every ξ_i1, ξ_i2 scaled."""
+    return dataclasses.replace(
+        base, mu=mu, f_at=f_at, stiffness=stiffness,
+        xi1=tuple(x * xi_scale for x in base.xi1), xi2=tuple(x * xi_scale for x in base.xi2),
     )
-    return params, row
 
 
 # ----------------------------------------------------------------------------------
@@ -1051,10 +1058,11 @@ class Core:
             omega0, variance = sample_episode(cfg, rng, self.params, per_env[j])
             # Then the plant, then the sensor's seed, then the Δω stream (refill).
             if cfg.plant:
-                params, row = sample_plant(cfg, rng, self.params)
+                params, draws = sample_plant(cfg, rng, self.params)
             else:
-                params, row = self.params, 0
-            s.plant[i] = (params.mu, params.xi1[0] / self.params.xi1[0], params.f_at, row)
+                params, draws = self.params, (self.params.mu, 1.0, self.params.f_at, 0)
+            s.plant[i] = draws
+            row = draws[3]
             if self.sensed:
                 s.srng[i] = np.random.default_rng(int(rng.integers(2**63)))
             s.episode_omega0[i] = omega0
@@ -1163,6 +1171,14 @@ class Core:
                 s.snoise[i, cfg.history - m :] = s.srng[i].normal(0.0, cfg.sensor_noise, m)
                 sense(cfg, s, i)
 
+    def episode_params(self, i: int = 0) -> ModelParams:
+        """The model of env i's episode: ``plant=``'s draws on the env's model."""
+        if not self.cfg.plant:
+            return self.params
+        mu, scale, f_at, row = self.state.plant[i]
+        return plant_params(self.params, float(mu), float(scale), float(f_at),
+                            self.cfg.stiffness_modes[int(row)])
+
     def kpis(self, i: int = 0) -> dict[str, float]:
         """The physical KPIs of env i's controlled periods so far (NaN before any).
 
@@ -1193,7 +1209,8 @@ def reobserve(cfg: EnvConfig, state: EnvState) -> None:
     full = np.zeros(cfg.full_obs_dim, dtype=np.float32)
     for i in range(state.num_envs):
         d, period, _ = _post(
-            none, state.win[i], full if cfg.observe == "x13" else state.obs[i], state.a[i], state.omega0_n[i], cfg.history,
+            none, state.win[i], full if cfg.observe == "x13" else state.obs[i], state.a[i],
+            state.omega0_n[i], cfg.history,
             cfg.dispersion_window, MAX_PERIOD, FLOOR, HINT_TOL, OBS_CENTER[0],
             OBS_CENTER[1], OBS_SCALE[0], OBS_SCALE[1], ratios,
         )

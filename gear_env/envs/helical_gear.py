@@ -77,6 +77,19 @@ class HelicalGearEnv(gym.Env):
     and all three variance levels (``gear_env.envs._common.OBS_CENTER``): normal
     operation reads as |value| ≲ 1.3.
 
+    With ``observe="x13"`` (a transmission-error sensor) the observation is
+    ``Box(low, high, shape=(K + n + 1,), float32)``: no x14 and no D.
+
+    | index        | observation ("x13")                                      | min | max |
+    |--------------|----------------------------------------------------------|-----|-----|
+    | j = 0..K-1   | (x13_j + ε_j - 0.75) / 0.5, reading j (oldest first)     | -5  | 5   |
+    | K .. K+n-1   | the last applied action (after ``rate_limit``)           | -1  | 1   |
+    | K + n        | ω0 normalised, as above                                  | -1  | 1   |
+
+    ε_j ~ N(0, ``sensor_noise``²) in half-backlash units, drawn once per reading from a
+    generator of its own (seeded from ``np_random`` at reset), so the plant's
+    trajectory does not depend on ``sensor_noise``.
+
     ## Rewards
 
     ``reward="dispersion"`` (default): ``r = -min(D, 1) - effort_weight · effort``, where D is
@@ -157,6 +170,22 @@ class HelicalGearEnv(gym.Env):
       ``run_up[0]`` to ``run_up[1]`` (default 0.5 → 1.6, the paper's sweep; a
       decreasing pair is a coast-down) over ``run_up_steps`` (256) steps and stays
       there; the warm-up runs at ``run_up[0]`` and ``omega0`` is not used.
+    - ``scenario="profile"`` with ``profile=((step, ω0), ...)``: ω0 follows the
+      piecewise-linear knots (steps increasing from 0; held after the last knot);
+      "run-up" is the two-knot profile ((0, run_up[0]), (run_up_steps, run_up[1])),
+      computed by the same code bit for bit.
+    - ``plant``: None (default) or a dict of an unknown plant drawn per episode and
+      hidden from the agent: ``{"mu": (lo, hi), "xi_scale": (lo, hi), "f_at": (lo, hi),
+      "stiffness": ("constant", "contact-length")}`` (any subset). Drawn from
+      ``np_random`` after ω0 in this order: μ, xi_scale (a factor on every ξ_i1, ξ_i2),
+      f_at (uniform) and the stiffness mode (equally likely); they are written into
+      ``EnvState.coef`` / ``tab_index`` and ``env.unwrapped.episode_params`` returns them
+      (not in info, not in the observation).
+    - ``observe``: "full" (default) or "x13" (see Observation Space); ``sensor_noise``
+      (0): σ of the x13 sensor in half backlashes.
+    - ``rate_limit``: None (default) or r > 0: the applied action moves at most r per
+      step towards the commanded (clipped) one; the effort and the observation use
+      the applied action.
     - ``reward``: "dispersion" (default) or "lyapunov" (privileged, see Rewards);
       ``lyapunov_weight`` (1).
     - ``render_mode``: None, "rgb_array" or "human".
@@ -182,7 +211,9 @@ class HelicalGearEnv(gym.Env):
       ``reward=`` option, get/set_state and the KPIs were added; out-of-range operating
       values, ``warmup_periods < periods_per_step`` and stepping before ``reset``
       (``gymnasium.error.ResetNeeded``) are now refused. A client that read
-      ``info["regime_hint"]`` must read ``info["period"]``.
+      ``info["regime_hint"]`` must read ``info["period"]``. The options ``profile``,
+      ``plant``, ``observe``/``sensor_noise`` and ``rate_limit`` (the task suite's,
+      ``gear_env.suite``) were added; at their defaults nothing changes.
 
     ## Example
 
@@ -288,6 +319,11 @@ class HelicalGearEnv(gym.Env):
     def tables(self) -> np.ndarray:
         """The mesh tables the episodes may use, (n_tables, 2N+1, 4); see EnvState."""
         return self._core.tables
+
+    @property
+    def episode_params(self) -> cm.ModelParams:
+        """The current episode's model (the ``plant=`` draws; hidden from the agent)."""
+        return self._core.episode_params(0)
 
     @property
     def record_kpis(self) -> bool:
