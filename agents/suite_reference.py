@@ -171,7 +171,8 @@ def markdown(data: dict[str, Any]) -> str:
                 best += " (open)"
             rnd = "—" if r["random"] is None else f"{r['random']:.1f}"
             cells = (f"{r['no_control']:.1f}", rnd, best)
-        lines.append(f"| `{s.id}` | {s.varies} | {s.split} | {cells[0]} | {cells[1]} | "
+        varies = s.varies.replace("|", "\\|")  # a literal bar inside a table cell
+        lines.append(f"| `{s.id}` | {varies} | {s.split} | {cells[0]} | {cells[1]} | "
                      f"{cells[2]} | — |")
     n = data.get("episodes", "?")
     lines.append("")
