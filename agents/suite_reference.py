@@ -152,8 +152,27 @@ def run(episodes: int, out: Path, resume: bool, only: list[str] | None) -> dict[
     return data
 
 
-def markdown(data: dict[str, Any]) -> str:
-    """The README's suite table (one row per split) from the reference JSON."""
+LEARNED = ("ppo", "sac", "td3", "a2c")
+
+
+def best_trained(results: dict[str, Any] | None, split) -> str:
+    """"ALGO value (K seeds)" of the best learned agent on a test split, from the
+    benchmark's ``results.json`` (``per_task`` means over training seeds); "—" if absent."""
+    if not results or split.split == "train":
+        return "—"
+    entry = (results.get("per_task") or {}).get(f"{split.task}-{split.split}")
+    if not entry:
+        return "—"
+    rows = [(a, m) for a, m in entry["agents"].items() if a in LEARNED]
+    if not rows:
+        return "—"
+    a, m = max(rows, key=lambda r: r[1]["regular_fraction"])
+    return f"{a.upper()} {m['regular_fraction']:.2f} ({len(m['scores'])} seeds)"
+
+
+def markdown(data: dict[str, Any], results: dict[str, Any] | None = None) -> str:
+    """The README's suite table (one row per split) from the reference JSON, with the best
+    trained agent of a benchmark ``results.json`` when given."""
     from gear_env import suite
 
     refs = data.get("references") or references(data)
@@ -173,7 +192,7 @@ def markdown(data: dict[str, Any]) -> str:
             cells = (f"{r['no_control']:.1f}", rnd, best)
         varies = s.varies.replace("|", "\\|")  # a literal bar inside a table cell
         lines.append(f"| `{s.id}` | {varies} | {s.split} | {cells[0]} | {cells[1]} | "
-                     f"{cells[2]} | — |")
+                     f"{cells[2]} | {best_trained(results, s)} |")
     n = data.get("episodes", "?")
     lines.append("")
     lines.append(f"Closed-loop regular fraction (λ < 0) over {n} episodes from each split's "
@@ -194,6 +213,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--splits", default=None, help="comma-separated suite ids (default all)")
     p.add_argument("--markdown", action="store_true",
                    help="print the README suite table from --out and exit")
+    p.add_argument("--results", type=Path, default=None,
+                   help="with --markdown: a benchmark results.json for the best-trained column")
     return p
 
 
@@ -202,7 +223,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.markdown:
-            print(markdown(json.loads(Path(args.out).read_text())))
+            results = json.loads(args.results.read_text()) if args.results else None
+            print(markdown(json.loads(Path(args.out).read_text()), results))
             return 0
         from gear_env import _validate as v
         from gear_env import suite
