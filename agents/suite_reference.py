@@ -156,8 +156,11 @@ LEARNED = ("ppo", "sac", "td3", "a2c")
 
 
 def best_trained(results: dict[str, Any] | None, split) -> str:
-    """"ALGO value (K seeds)" of the best learned agent on a test split, from the
-    benchmark's ``results.json`` (``per_task`` means over training seeds); "—" if absent."""
+    """The best learned agent on a test split, as "ALGO value (K seeds)".
+
+    Read from a benchmark ``results.json`` (``per_task``: means over training seeds);
+    "—" where the split has no learned agent.
+    """
     if not results or split.split == "train":
         return "—"
     entry = (results.get("per_task") or {}).get(f"{split.task}-{split.split}")
@@ -171,8 +174,10 @@ def best_trained(results: dict[str, Any] | None, split) -> str:
 
 
 def markdown(data: dict[str, Any], results: dict[str, Any] | None = None) -> str:
-    """The README's suite table (one row per split) from the reference JSON, with the best
-    trained agent of a benchmark ``results.json`` when given."""
+    """The README's suite table (one row per split) from the reference JSON.
+
+    The "best trained" column comes from a benchmark ``results.json`` when given.
+    """
     from gear_env import suite
 
     refs = data.get("references") or references(data)
