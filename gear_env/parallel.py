@@ -178,8 +178,17 @@ def _run_local(fn, jobs, workers, results, bar, on_result) -> None:
     import multiprocessing as mp
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    ctx = mp.get_context("spawn")
     n = min(workers, len(jobs))
+    if n == 1:
+        # One worker: run in this process. The same seeded jobs give the same results, and
+        # a caller's script needs no `if __name__ == "__main__"` guard (spawn does).
+        for i, job in enumerate(jobs):
+            results[i] = fn(**job)
+            if on_result is not None:
+                on_result(i, results[i])
+            bar.update(1)
+        return
+    ctx = mp.get_context("spawn")
     with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init) as pool:
         pending = {pool.submit(call_job, fn, job): i for i, job in enumerate(jobs)}
         try:
