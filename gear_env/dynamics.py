@@ -30,10 +30,11 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 from gear_env import _validate as v
-from gear_env.geometry import G_LMEAN, contact_nb, pack_geometry
+from gear_env.geometry import G_LMEAN, contact_nb, pack_geometry, sliding_sign_nb
 from gear_env.params import (  # noqa: F401  (re-exported coefficient layout)
     C_B,
     C_DXI,
@@ -41,6 +42,7 @@ from gear_env.params import (  # noqa: F401  (re-exported coefficient layout)
     C_FM,
     C_K1,
     C_K2,
+    C_LINCOUPLE,
     C_MU,
     C_XI1,
     C_XI2,
@@ -72,14 +74,16 @@ def _rhs(x, c, lam, big_lam, kappa, cos_te, omega2, out):
     else:
         fb = 0.0
     kf = kappa * fb
+    # Reading coupling="linear": the paper's printed k_i2·x13 in M_i (MODEL.md, Readings).
+    kc = kappa * x13 if c[C_LINCOUPLE] != 0.0 else kf
     mu = c[C_MU]
-    m1 = 2.0 * c[C_XI2 + 0] * x14 + c[C_K2 + 0] * kf
-    m2 = 2.0 * c[C_XI2 + 1] * x14 + c[C_K2 + 1] * kf
-    m3 = 2.0 * c[C_XI2 + 2] * x14 + c[C_K2 + 2] * kf
-    m4 = 2.0 * c[C_XI2 + 3] * x14 + c[C_K2 + 3] * kf
-    m5 = 2.0 * c[C_XI2 + 4] * x14 + c[C_K2 + 4] * kf
-    m6 = 2.0 * c[C_XI2 + 5] * x14 + c[C_K2 + 5] * kf
-    m7 = 2.0 * c[C_XI2 + 6] * x14 + c[C_K2 + 6] * kf
+    m1 = 2.0 * c[C_XI2 + 0] * x14 + c[C_K2 + 0] * kc
+    m2 = 2.0 * c[C_XI2 + 1] * x14 + c[C_K2 + 1] * kc
+    m3 = 2.0 * c[C_XI2 + 2] * x14 + c[C_K2 + 2] * kc
+    m4 = 2.0 * c[C_XI2 + 3] * x14 + c[C_K2 + 3] * kc
+    m5 = 2.0 * c[C_XI2 + 4] * x14 + c[C_K2 + 4] * kc
+    m6 = 2.0 * c[C_XI2 + 5] * x14 + c[C_K2 + 5] * kc
+    m7 = 2.0 * c[C_XI2 + 6] * x14 + c[C_K2 + 6] * kc
     a2 = -2.0 * c[C_XI1 + 0] * x[1] - c[C_K1 + 0] * x[0] - mu * lam * m1
     a4 = -2.0 * c[C_XI1 + 1] * x[3] - c[C_K1 + 1] * x[2] - m2
     a6 = -2.0 * c[C_XI1 + 2] * x[5] - c[C_K1 + 2] * x[4] + m3
@@ -208,11 +212,94 @@ def _time_history(x, omegas, c, tab, n_steps, tau_out, x_out):
         tau += TWO_PI / omegas[k]
 
 
+# ----------------------------------------------------------------------------------
+# Per-RK4-step frequencies (noise="iid-step"): new loops over the same `_rk4_steps`
+# ----------------------------------------------------------------------------------
+
+
 @njit(cache=True)
-def _rhs_continuous(t, y, c, g, kappa_mode, phi, omega, out):
+def rk4_period_steps(x, c, tab, omegas, n_steps, k1, k2, k3, k4, tmp):
+    """`rk4_period` with its own Ω for each of the N steps: ``omegas`` is (N,).
+
+    Step s covers the phases θ = 2π s/N .. 2π (s+1)/N at Ω = omegas[s], so the tables
+    stay exact. Returns the period's duration Σ_s 2π/(Ω_s N).
+    """
+    dur = 0.0
+    for s in range(n_steps):
+        _rk4_steps(x, c, tab, omegas[s], n_steps, s, s + 1, k1, k2, k3, k4, tmp)
+        dur += TWO_PI / (omegas[s] * n_steps)
+    return dur
+
+
+def period_nb(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
+    """One mesh period in njit code, for a scalar Ω_k or an (N,) row of step Ω's.
+
+    Dispatches at compile time to `rk4_period` (scalar, bit-identical to it) or to
+    `rk4_period_steps`, so one njit loop over ``omegas[k]`` serves (P,) and (P, N)
+    frequency arrays. Returns the period's duration.
+    """
+    raise NotImplementedError("period_nb is only callable from numba-compiled code")
+
+
+@overload(period_nb, jit_options={"cache": True})
+def _period_nb_overload(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
+    if isinstance(omega, types.Array):
+        return lambda x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp: rk4_period_steps(
+            x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp)
+    return lambda x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp: rk4_period(
+        x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp)
+
+
+@njit(cache=True)
+def _advance_steps(x, omegas, c, tab, n_steps, out, skip):
+    """`_advance` for (P, N) step frequencies."""
+    k1 = np.empty(N_STATE)
+    k2 = np.empty(N_STATE)
+    k3 = np.empty(N_STATE)
+    k4 = np.empty(N_STATE)
+    tmp = np.empty(N_STATE)
+    for k in range(omegas.shape[0]):
+        rk4_period_steps(x, c, tab, omegas[k], n_steps, k1, k2, k3, k4, tmp)
+        if k >= skip:
+            for i in range(N_STATE):
+                out[k - skip, i] = x[i]
+
+
+@njit(cache=True, parallel=True)
+def _advance_steps_batch(xs, omegas, cs, tab, n_steps, out, skip):
+    for j in prange(xs.shape[0]):
+        _advance_steps(xs[j], omegas[j], cs[j], tab, n_steps, out[j], skip)
+
+
+@njit(cache=True)
+def _time_history_steps(x, omegas, c, tab, n_steps, tau_out, x_out):
+    """`_time_history` for (P, N) step frequencies."""
+    k1 = np.empty(N_STATE)
+    k2 = np.empty(N_STATE)
+    k3 = np.empty(N_STATE)
+    k4 = np.empty(N_STATE)
+    tmp = np.empty(N_STATE)
+    row = 0
+    tau = 0.0
+    tau_out[0] = 0.0
+    x_out[0, :] = x
+    for k in range(omegas.shape[0]):
+        for s in range(n_steps):
+            om = omegas[k, s]
+            _rk4_steps(x, c, tab, om, n_steps, s, s + 1, k1, k2, k3, k4, tmp)
+            tau += TWO_PI / (om * n_steps)
+            row += 1
+            tau_out[row] = tau
+            x_out[row, :] = x
+
+
+@njit(cache=True)
+def _rhs_continuous(t, y, c, g, kappa_mode, phi, omega, out, eta_mode=0):
     """The same RHS at a continuous time t of a period that started at θ = 0."""
     theta = omega * t
     length, lam, big_lam = contact_nb(theta / TWO_PI, g)
+    if eta_mode == 1:  # friction readings "eta", "eta-mu2"
+        lam, big_lam = sliding_sign_nb(theta / TWO_PI, g)
     kappa = length / g[G_LMEAN] if kappa_mode == 1 else 1.0
     _rhs(y, c, lam, big_lam, kappa, math.cos(theta + phi), omega * omega, out)
 
@@ -227,12 +314,16 @@ def _steps(steps_per_period) -> int:
 
 
 @lru_cache(maxsize=64)
-def _tables(geometry: GearGeometry, stiffness: str, phi: float, n_steps: int) -> np.ndarray:
+def _tables(
+    geometry: GearGeometry, stiffness: str, phi: float, n_steps: int, friction: str = "lambda"
+) -> np.ndarray:
     theta = np.pi * np.arange(2 * n_steps + 1) / n_steps
     g = pack_geometry(geometry)
     tab = np.empty((theta.shape[0], 4))
     for m, th in enumerate(theta):
         length, lam, big_lam = contact_nb(th / TWO_PI, g)
+        if friction != "lambda":  # the η readings replace λ, Λ (MODEL.md, Readings)
+            lam, big_lam = sliding_sign_nb(th / TWO_PI, g)
         tab[m, T_LAM] = lam
         tab[m, T_BIGLAM] = big_lam
         tab[m, T_KAPPA] = length / g[G_LMEAN] if stiffness == "contact-length" else 1.0
@@ -245,15 +336,19 @@ def mesh_tables(params: ModelParams, steps_per_period: int = 256) -> np.ndarray:
     """λ, Λ, κ and cos(θ + φ) at the 2N+1 RK4 stage phases θ_m = π m / N.
 
     Args:
-        params: The model; only its geometry, stiffness mode and φ matter here.
+        params: The model; only its geometry, stiffness and friction readings and φ
+            matter here.
         steps_per_period: N, RK4 steps per mesh period (>= 8).
 
     Returns:
         Read-only (2N+1, 4) float64 array with columns ``T_LAM``, ``T_BIGLAM``,
-        ``T_KAPPA``, ``T_COS``. Cached per (geometry, stiffness, φ, N).
+        ``T_KAPPA``, ``T_COS``. Under ``friction="eta"``/``"eta-mu2"`` the first two
+        columns hold η(θ) and η(θ)(S1 + S2)(θ) instead of λ and Λ
+        (`gear_env.geometry.sliding_sign_nb`). Cached per (geometry, stiffness, φ, N,
+        friction).
     """
     n = _steps(steps_per_period)
-    return _tables(params.geometry, params.stiffness, float(params.phi), n)
+    return _tables(params.geometry, params.stiffness, float(params.phi), n, params.friction)
 
 
 def _state(name: str, x, batch: bool) -> np.ndarray:
@@ -297,7 +392,8 @@ def period_map(
 
     Args:
         x0: (14,) initial state at θ = 0 (MODEL.md's default is zeros).
-        omegas: (P,) the mesh frequency Ω_k of each period, ω + Δω_k.
+        omegas: (P,) the mesh frequency Ω_k of each period, ω + Δω_k; or (P, N), one
+            Ω per RK4 step (``noise="iid-step"``).
         params: The model; MODEL.md defaults if None.
         steps_per_period: N, classical RK4 steps per mesh period (>= 8).
         record: Keep only the last ``record`` Poincaré points (default: all P).
@@ -308,11 +404,20 @@ def period_map(
     params = ModelParams() if params is None else params
     n = _steps(steps_per_period)
     x = _state("x0", x0, batch=False)
-    om = _frequencies(omegas, "(P,)", 1)
+    om = _frequencies(omegas, "(P,) or (P, N)", _ndim(omegas, 1, n))
     r = _record(record, om.shape[0])
     out = np.empty((r, N_STATE))
-    _advance(x, om, params.pack(), mesh_tables(params, n), n, out, om.shape[0] - r)
+    advance_ = _advance if om.ndim == 1 else _advance_steps
+    advance_(x, om, params.pack(), mesh_tables(params, n), n, out, om.shape[0] - r)
     return out
+
+
+def _ndim(omegas, base: int, n: int) -> int:
+    # base dimensions for per-period Ω, base + 1 when the last axis holds the N step Ω's.
+    shape = np.shape(omegas)
+    if len(shape) == base + 1 and shape[-1] == n:
+        return base + 1
+    return base
 
 
 def period_map_batch(
@@ -328,7 +433,8 @@ def period_map_batch(
 
     Args:
         x0: (B, 14) initial states.
-        omegas: (B, P) mesh frequencies per trajectory and period.
+        omegas: (B, P) mesh frequencies per trajectory and period, or (B, P, N) per
+            RK4 step (``noise="iid-step"``).
         coefs: (B, NC) packed coefficients (rows of ``ModelParams.pack()``), or one (NC,)
             row shared by every trajectory.
         tables: (2N+1, 4) ``mesh_tables(params, N)``, shared by the batch.
@@ -341,14 +447,15 @@ def period_map_batch(
     """
     n = _steps(steps_per_period)
     xs = _state("x0", x0, batch=True)
-    om = _frequencies(omegas, "(B, P)", 2)
+    om = _frequencies(omegas, "(B, P) or (B, P, N)", _ndim(omegas, 2, n))
     if om.shape[0] != xs.shape[0]:
         raise ValueError(f"`omegas` must have {xs.shape[0]} rows (one per state), got {om.shape[0]}.")
     cs = _coefs(coefs, xs.shape[0])
     _check_tables(tables, n)
     r = _record(record, om.shape[1])
     out = np.empty((xs.shape[0], r, N_STATE))
-    _advance_batch(xs, om, cs, tables, n, out, om.shape[1] - r)
+    batch_ = _advance_batch if om.ndim == 2 else _advance_steps_batch
+    batch_(xs, om, cs, tables, n, out, om.shape[1] - r)
     return out
 
 
@@ -393,7 +500,7 @@ def time_history(
     params: ModelParams | None = None,
     steps_per_period: int = 256,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The state at every RK4 step over the periods ``omegas``.
+    """The state at every RK4 step over the periods ``omegas`` ((P,), or (P, N) per step).
 
     Returns:
         ``(tau, X)``: (P N + 1,) nondimensional times and (P N + 1, 14) states; the
@@ -402,11 +509,12 @@ def time_history(
     params = ModelParams() if params is None else params
     n = _steps(steps_per_period)
     x = _state("x0", x0, batch=False)
-    om = _frequencies(omegas, "(P,)", 1)
+    om = _frequencies(omegas, "(P,) or (P, N)", _ndim(omegas, 1, n))
     rows = om.shape[0] * n + 1
     tau = np.empty(rows)
     xs = np.empty((rows, N_STATE))
-    _time_history(x, om, params.pack(), mesh_tables(params, n), n, tau, xs)
+    history_ = _time_history if om.ndim == 1 else _time_history_steps
+    history_(x, om, params.pack(), mesh_tables(params, n), n, tau, xs)
     return tau, xs
 
 
@@ -423,11 +531,12 @@ def make_rhs(params: ModelParams | None = None, omega: float = 1.0):
     c = params.pack()
     g = pack_geometry(params.geometry)
     mode = 1 if params.stiffness == "contact-length" else 0
+    eta_mode = 0 if params.friction == "lambda" else 1
     phi = float(params.phi)
 
     def f(t, y):
         out = np.empty(N_STATE)
-        _rhs_continuous(t, y, c, g, mode, phi, omega, out)
+        _rhs_continuous(t, y, c, g, mode, phi, omega, out, eta_mode)
         return out
 
     return f

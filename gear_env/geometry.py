@@ -132,3 +132,21 @@ def mean_contact_length(geometry: GearGeometry | None = None) -> float:
     """Mean of L over a mesh period: B ε_α exactly [mm of face width]."""
     geometry = GearGeometry() if geometry is None else geometry
     return geometry.contact_width * geometry.eps_alpha
+
+
+@njit(cache=True)
+def sliding_sign_nb(phase: float, g: np.ndarray) -> tuple[float, float]:
+    """(η, η (S1 + S2)) of the paper's single contact point at ``phase`` = θ/2π (numba).
+
+    The reading ``friction="eta"`` of MODEL.md ("Readings of the paper"): the paper's
+    friction arms s1(t) = N1A + ω1 r1b t and s2(t) = N2A − ω1 r1b t follow one contact
+    point from the start of contact A; ω1 r1b t = p_bt θ/2π, and the point restarts at
+    A each mesh period (the next tooth), so u(θ) = p_bt φ_m. η is the sign of the
+    sliding velocity there: −1 on the approach side (u < u_P), +1 in the recess
+    (u > u_P), 0 exactly at the pitch line. S1 + S2 = s0 + s1 u as in `contact_nb`.
+    """
+    ph = phase - math.floor(phase)
+    u = ph * g[G_PBT]
+    up = g[G_UP]
+    eta = 1.0 if u > up else (-1.0 if u < up else 0.0)
+    return eta, eta * (g[G_S0] + g[G_S1] * u)

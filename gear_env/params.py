@@ -19,6 +19,10 @@ import numpy as np
 from gear_env import _validate as v
 
 STIFFNESS_MODES = ("constant", "contact-length")
+#: Readings of the paper's bearing-coupling terms k_i2·(...) (docs/MODEL.md, "Readings").
+COUPLING_MODES = ("backlash", "linear")
+#: Readings of the paper's friction factor μη (docs/MODEL.md, "Readings").
+FRICTION_MODES = ("lambda", "eta", "eta-mu2")
 
 # Layout of the packed coefficient vector (see ModelParams.pack and dynamics.py).
 C_XI1 = 0  # xi_11 .. xi_71  (7 entries)
@@ -30,7 +34,8 @@ C_FM = 29
 C_MU = 30
 C_B = 31
 C_DXI = 32
-NC = 33
+C_LINCOUPLE = 33  # 1.0: bearing coupling k_i2·κ·x13 (paper as printed); 0.0: k_i2·κ·f(x13)
+NC = 34
 
 
 @dataclass(frozen=True)
@@ -192,6 +197,13 @@ class ModelParams:
         phi: Phase of the transmission error φ [rad]; 0 by choice of time origin. MODEL.md.
         stiffness: κ(θ): "constant" (κ = 1, the paper's equations) or
             "contact-length" (κ = L(θ) / mean L).
+        coupling: The mesh-force terms M_i: "backlash" (k_i2 κ f(x13), MODEL.md) or
+            "linear" (k_i2 κ x13, the paper's equations as printed). The mesh spring
+            k71 κ f(x13) keeps the backlash in both.
+        friction: The friction factor: "lambda" (μ λ(θ) and μ Λ(θ), MODEL.md),
+            "eta" (μ η(θ) and μ η(θ)(S1 + S2), η = ±1 the sliding direction of the
+            paper's single contact point, flipping at the pitch line) or "eta-mu2"
+            (the same with μ² for μ: the paper's μ η F_f with F_f = μ F_m).
         delta_xi: Added mesh damping Δξ (the env's damping action). 0 outside the env.
         geometry: The gear pair, for λ(θ), Λ(θ) and L(θ).
     """
@@ -207,6 +219,8 @@ class ModelParams:
     b: float = 1.0  # MODEL.md: displacements scaled by the half backlash
     phi: float = 0.0  # MODEL.md
     stiffness: str = "constant"  # MODEL.md: the paper's equations
+    coupling: str = "backlash"  # MODEL.md: the meshing force F_m = k_h f(x) + c_m x'
+    friction: str = "lambda"  # MODEL.md: contact-line-weighted sliding direction
     delta_xi: float = 0.0  # MODEL.md: 0 outside the env
     geometry: GearGeometry = field(default_factory=GearGeometry)
 
@@ -228,6 +242,8 @@ class ModelParams:
         set_(self, "b", v.positive("b", self.b))
         set_(self, "phi", v.finite("phi", self.phi))
         v.choice("stiffness", self.stiffness, STIFFNESS_MODES)
+        v.choice("coupling", self.coupling, COUPLING_MODES)
+        v.choice("friction", self.friction, FRICTION_MODES)
         set_(self, "delta_xi", v.nonnegative("delta_xi", self.delta_xi))
         if not isinstance(self.geometry, GearGeometry):
             raise ValueError(f"`geometry` must be a GearGeometry, got {self.geometry!r}.")
@@ -272,9 +288,10 @@ class ModelParams:
         """Pack the coefficients into the float64 vector read by the numba kernel.
 
         The layout is fixed by the module constants ``C_XI1``, ``C_XI2``, ``C_K1``,
-        ``C_K2``, ``C_FAT``, ``C_FM``, ``C_MU``, ``C_B`` and ``C_DXI`` (length ``NC``).
-        Phase-dependent data (λ, Λ, κ, the excitation phase φ) is in
-        ``gear_env.dynamics.mesh_tables`` instead.
+        ``C_K2``, ``C_FAT``, ``C_FM``, ``C_MU``, ``C_B``, ``C_DXI`` and ``C_LINCOUPLE``
+        (length ``NC``). ``C_MU`` holds the friction coefficient the RHS multiplies by:
+        μ, or μ² for ``friction="eta-mu2"``. Phase-dependent data (λ or η, Λ or
+        η(S1 + S2), κ, the excitation phase φ) is in ``gear_env.dynamics.mesh_tables``.
         """
         c = np.zeros(NC, dtype=np.float64)
         c[C_XI1 : C_XI1 + 7] = self.xi1
@@ -284,7 +301,8 @@ class ModelParams:
         c[C_K2 : C_K2 + 7] = self.k2_values
         c[C_FAT] = self.f_at
         c[C_FM] = self.f_m
-        c[C_MU] = self.mu
+        c[C_MU] = self.mu * self.mu if self.friction == "eta-mu2" else self.mu
         c[C_B] = self.b
         c[C_DXI] = self.delta_xi
+        c[C_LINCOUPLE] = 1.0 if self.coupling == "linear" else 0.0
         return c
