@@ -47,6 +47,21 @@ def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True) ->
         default=256,
         help="RK4 steps per mesh period (default 256)",
     )
+    g.add_argument(
+        "--noise",
+        choices=("iid-period", "iid-step", "ou"),
+        default="iid-period",
+        help="noise model of Δω: one draw per mesh period (default), per RK4 step "
+        "(--variance per step), or Ornstein-Uhlenbeck (--variance stationary)",
+    )
+    g.add_argument("--noise-tau", type=float, default=None,
+                   help="correlation time of --noise ou, in mesh periods (required by ou)")
+    g.add_argument("--coupling", choices=("backlash", "linear"), default="backlash",
+                   help="reading of the bearing coupling: k_i2 f(x13) (default, MODEL.md) or the "
+                   "paper's printed k_i2 x13")
+    g.add_argument("--friction", choices=("lambda", "eta", "eta-mu2"), default="lambda",
+                   help="reading of the friction factor: μλ(θ) (default, MODEL.md), μη with η = ±1, "
+                   "or μ²η (MODEL.md, Readings)")
 
 
 def model_from_args(args: argparse.Namespace):
@@ -54,7 +69,7 @@ def model_from_args(args: argparse.Namespace):
     from gear_env import _validate as v
     from gear_env.params import ModelParams
 
-    changes = {"stiffness": args.stiffness}
+    changes = {"stiffness": args.stiffness, "coupling": args.coupling, "friction": args.friction}
     if args.mu is not None:
         changes["mu"] = v.nonnegative("--mu", args.mu)  # named as the user typed it
     return ModelParams().replace(**changes)
@@ -72,6 +87,21 @@ def operating_options_from_args(args: argparse.Namespace) -> tuple[float, int, i
     )
 
 
+def noise_options_from_args(args: argparse.Namespace) -> dict:
+    """Validated ``{"noise", "noise_tau"}`` keywords from `add_model_options` arguments."""
+    from gear_env.noise import check_noise
+
+    if args.noise == "ou" and args.noise_tau is None:
+        raise ValueError("`--noise-tau` must be given (a correlation time > 0 in mesh periods) with --noise ou, got none.")
+    if args.noise != "ou" and args.noise_tau is not None:
+        raise ValueError(f"`--noise-tau` is only used by --noise ou, got {args.noise_tau!r} with --noise {args.noise}.")
+    try:
+        noise, tau = check_noise(args.noise, args.noise_tau)
+    except ValueError:
+        raise ValueError(f"`--noise-tau` must be a number > 0, got {args.noise_tau!r}.") from None
+    return {"noise": noise, "noise_tau": tau}
+
+
 def _poincare(args: argparse.Namespace) -> int:
     from gear_env import _validate as v
     from gear_env import dynamics as dyn
@@ -83,7 +113,8 @@ def _poincare(args: argparse.Namespace) -> int:
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
     rng = np.random.default_rng(seed)
-    omegas = mesh_frequencies(omega, variance, transient + periods, rng)
+    omegas = mesh_frequencies(omega, variance, transient + periods, rng, steps_per_period=steps,
+                              **noise_options_from_args(args))
     pts = dyn.period_map(np.zeros(dyn.N_STATE), omegas, params=params, steps_per_period=steps, record=periods)
     if args.json:
         out = {"omega": omega, "mu": params.mu, "variance": variance, "points": pts.tolist()}

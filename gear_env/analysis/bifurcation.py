@@ -31,11 +31,12 @@ from numba import njit, prange
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env.analysis.lyapunov import _params, _state
-from gear_env.noise import mesh_frequencies
+from gear_env.noise import check_noise, mesh_frequencies
 from gear_env.params import ModelParams
 
 DIRECTIONS = ("up", "down", "both")
-_rk4_period = dyn.rk4_period
+# One mesh period for a scalar Ω_k or an (N,) row of step Ω's (noise="iid-step").
+_rk4_period = dyn.period_nb
 
 
 @njit(cache=True)
@@ -141,6 +142,8 @@ def bifurcation(
     fresh: bool = False,
     u0=None,
     progress: bool = False,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> BifurcationResult:
     """Bifurcation diagram of the Poincaré map over ``values`` of ``parameter``.
 
@@ -164,6 +167,9 @@ def bifurcation(
         fresh: Start every value from ``u0`` instead of carrying the state. Default False.
         u0: Initial state (14,); ``None`` is zero.
         progress: Show a tqdm progress bar (over blocks of values). Default False.
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou"
+            (:mod:`gear_env.noise`).
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         A :class:`BifurcationResult`.
@@ -201,9 +207,11 @@ def bifurcation(
             rows.append(p.pack())
         coefs = np.array(rows)
         noms = np.full(grid.shape[0], omega_fixed)
-    om = np.empty((grid.shape[0], n_total))
+    noise, noise_tau = check_noise(noise, noise_tau)
+    om = np.empty((grid.shape[0], n_total) + ((steps,) if noise == "iid-step" else ()))
     for i, w in enumerate(noms):
-        om[i] = mesh_frequencies(float(w), variance, n_total, np.random.default_rng(seed))
+        om[i] = mesh_frequencies(float(w), variance, n_total, np.random.default_rng(seed),
+                                 noise=noise, noise_tau=noise_tau, steps_per_period=steps)
 
     up = down = None
     bar = _bar(progress, grid.shape[0], f"bifurcation {parameter}")

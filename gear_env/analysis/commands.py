@@ -10,7 +10,12 @@ import json
 import sys
 
 from gear_env import _validate as v
-from gear_env.cli import add_model_options, model_from_args, operating_options_from_args
+from gear_env.cli import (
+    add_model_options,
+    model_from_args,
+    noise_options_from_args,
+    operating_options_from_args,
+)
 
 
 def _classify(args) -> int:
@@ -21,7 +26,7 @@ def _classify(args) -> int:
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 64)
     r = classify(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
-                 n_periods=periods, steps_per_period=steps)
+                 n_periods=periods, steps_per_period=steps, **noise_options_from_args(args))
     if args.json:
         json.dump(r.to_json(), sys.stdout)
         sys.stdout.write("\n")
@@ -41,7 +46,8 @@ def _lyapunov(args) -> int:
     periods = v.integer_at_least("--periods", args.periods, 1)
     d0 = v.positive("--d0", args.d0)
     r = lyapunov(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
-                 n_periods=periods, steps_per_period=steps, d0=d0)
+                 n_periods=periods, steps_per_period=steps, d0=d0,
+                 **noise_options_from_args(args))
     checkpoints = sorted({max(1, len(r.history) * q // 4) for q in (1, 2, 3, 4)})
     conv = [{"tau": float(r.tau[i - 1]), "exponent": float(r.history[i - 1])} for i in checkpoints]
     if args.json:
@@ -74,7 +80,7 @@ def _bifurcation(args) -> int:
         raise ValueError("`--out` or `--data` must be given, got neither.")
     res = bifurcation(model_from_args(args), np.linspace(lo, hi, num), variance=variance, seed=seed,
                       transient=transient, n_points=points, steps_per_period=steps,
-                      direction=args.direction, fresh=args.fresh,
+                      direction=args.direction, fresh=args.fresh, **noise_options_from_args(args),
                       progress=not args.no_progress and sys.stderr.isatty())
     if args.data is not None:
         print(f"wrote {res.save(args.data)}")
@@ -93,7 +99,8 @@ def _timeseries(args) -> int:
     periods = v.integer_at_least("--periods", args.periods, 1)
     points = v.integer_at_least("--points", args.points, periods)
     ts = time_series(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
-                     n_periods=periods, n_points=points, steps_per_period=steps)
+                     n_periods=periods, n_points=points, steps_per_period=steps,
+                     **noise_options_from_args(args))
     print(f"wrote {timeseries_figure(ts, args.out)}")
     return 0
 

@@ -28,7 +28,7 @@ from numba import njit, prange
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
-from gear_env.noise import mesh_frequencies
+from gear_env.noise import check_noise, mesh_frequencies, period_durations
 from gear_env.params import ModelParams
 
 NSTATE = 14
@@ -37,7 +37,8 @@ DEFAULT_TRANSIENT = 500
 #: Default initial separation (states are O(1): displacements over the half backlash).
 DEFAULT_D0 = 1e-8
 
-_rk4_period = dyn.rk4_period
+# One mesh period for a scalar Ω_k or an (N,) row of step Ω's (noise="iid-step").
+_rk4_period = dyn.period_nb
 
 
 @njit(cache=True)
@@ -73,9 +74,9 @@ def _benettin_core(x, omegas, coefs, tab, n_steps, n_transient, d0, renorm_every
     for k in range(n_transient, n_total):
         row = k if per_period else 0
         om = omegas[k]
-        _rk4_period(x, coefs[row], tab, om, n_steps, k1, k2, k3, k4, tmp)
+        dur = _rk4_period(x, coefs[row], tab, om, n_steps, k1, k2, k3, k4, tmp)
         _rk4_period(y, coefs[row], tab, om, n_steps, k1, k2, k3, k4, tmp)
-        tau += 2.0 * math.pi / om
+        tau += dur
         if n_total - k <= n_rec:
             points[n_rec - (n_total - k)] = x
         since += 1
@@ -180,7 +181,7 @@ def _check_common(steps_per_period, d0, renorm_every):
 
 
 def _tau_grid(omegas: np.ndarray, n_transient: int, renorm_every: int, m: int) -> np.ndarray:
-    dt = 2.0 * np.pi / omegas[n_transient:]
+    dt = period_durations(omegas[n_transient:])
     cum = np.cumsum(dt)
     idx = np.minimum(np.arange(1, m + 1) * renorm_every, cum.shape[0]) - 1
     return cum[idx]
@@ -198,6 +199,8 @@ def lyapunov(
     d0: float = DEFAULT_D0,
     renorm_every: int = 1,
     u0=None,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> LyapunovResult:
     """Largest Lyapunov exponent at mesh frequency ω (Benettin, shared noise).
 
@@ -219,6 +222,9 @@ def lyapunov(
         d0: Initial and renormalised separation. Default 1e-8.
         renorm_every: Periods between renormalisations. Default 1.
         u0: Initial state (14,), at θ = 0; ``None`` is the MODEL.md zero state.
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou"
+            (:mod:`gear_env.noise`).
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         A :class:`LyapunovResult`.
@@ -238,8 +244,10 @@ def lyapunov(
     n_periods = v.integer_at_least("n_periods", n_periods, 1)
     steps_per_period, d0, renorm_every = _check_common(steps_per_period, d0, renorm_every)
     x = _state("u0", u0)
+    noise, noise_tau = check_noise(noise, noise_tau)
     rng = np.random.default_rng(seed)
-    omegas = mesh_frequencies(omega, variance, transient + n_periods, rng)
+    omegas = mesh_frequencies(omega, variance, transient + n_periods, rng, noise=noise,
+                              noise_tau=noise_tau, steps_per_period=steps_per_period)
     coefs = params.pack()[None, :]
     tab = dyn.mesh_tables(params, steps_per_period)
     points = np.empty((n_periods, NSTATE))
@@ -339,6 +347,8 @@ def lyapunov_sweep(
     renorm_every: int = 1,
     u0=None,
     record: int = 0,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Largest Lyapunov exponent at many ω at once, in parallel (numba prange).
 
@@ -361,6 +371,8 @@ def lyapunov_sweep(
         renorm_every: Periods between renormalisations. Default 1.
         u0: Initial state (14,) for every point; ``None`` is zero.
         record: How many final Poincaré points of each reference trajectory to return.
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou".
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         ``(exponents (W,), points (W, record, 14))``.
@@ -376,10 +388,12 @@ def lyapunov_sweep(
     steps_per_period, d0, renorm_every = _check_common(steps_per_period, d0, renorm_every)
     record = min(v.integer_at_least("record", record, 0), n_periods)
     x0 = _state("u0", u0)
+    noise, noise_tau = check_noise(noise, noise_tau)
     n = transient + n_periods
-    om = np.empty((grid.shape[0], n))
+    om = np.empty((grid.shape[0], n) + ((steps_per_period,) if noise == "iid-step" else ()))
     for i, w in enumerate(grid):
-        om[i] = mesh_frequencies(float(w), variance, n, np.random.default_rng(seed))
+        om[i] = mesh_frequencies(float(w), variance, n, np.random.default_rng(seed), noise=noise,
+                                 noise_tau=noise_tau, steps_per_period=steps_per_period)
     X = np.repeat(x0[None, :], grid.shape[0], axis=0)
     coef = np.repeat(params.pack()[None, :], grid.shape[0], axis=0)
     tab = dyn.mesh_tables(params, steps_per_period)

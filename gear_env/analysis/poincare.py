@@ -50,6 +50,8 @@ def poincare_section(
     n_points: int = 500,
     steps_per_period: int = 256,
     u0=None,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> PoincareSection:
     """Stroboscopic Poincaré points at mesh frequency ω, after a transient.
 
@@ -65,6 +67,9 @@ def poincare_section(
         n_points: Points recorded. Default 500.
         steps_per_period: RK4 steps per mesh period. Default 256.
         u0: Initial state (14,) at θ = 0; ``None`` is zero (MODEL.md).
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou"
+            (:mod:`gear_env.noise`); ``omegas`` of the result is then (P, N) for "iid-step".
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         A :class:`PoincareSection`.
@@ -78,6 +83,7 @@ def poincare_section(
     transient = v.integer_at_least("transient", transient, 0)
     n_points = v.integer_at_least("n_points", n_points, 1)
     x0 = _state("u0", u0)
-    om = mesh_frequencies(omega, variance, transient + n_points, np.random.default_rng(seed))
+    om = mesh_frequencies(omega, variance, transient + n_points, np.random.default_rng(seed),
+                          noise=noise, noise_tau=noise_tau, steps_per_period=steps_per_period)
     pts = dyn.period_map(x0, om, params=params, steps_per_period=steps_per_period, record=n_points)
     return PoincareSection(pts, om[transient:], pts[-1].copy(), omega, variance)

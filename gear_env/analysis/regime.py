@@ -133,11 +133,14 @@ def classify_sweep(
     lyapunov_tol: float = DEFAULT_LYAPUNOV_TOL,
     period_tol: float = ind.DEFAULT_PERIOD_TOL,
     window: int = DEFAULT_WINDOW,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> tuple[RegimeResult, ...]:
     """:func:`classify` at every ω of ``omegas``, in parallel (numba prange).
 
     Each point starts from the zero state and draws its Δω with ``seed`` (the
     same draws as ``classify(params, ω, seed=seed)``, so results are identical).
+    ``noise``/``noise_tau`` choose the noise model (:mod:`gear_env.noise`).
 
     Returns:
         One :class:`RegimeResult` per ω.
@@ -149,7 +152,7 @@ def classify_sweep(
     lam, pts = lyapunov_sweep(
         params, omegas, variance=variance, seed=seed, transient=transient,
         n_periods=n_periods, steps_per_period=steps_per_period, d0=DEFAULT_D0,
-        record=window,
+        record=window, noise=noise, noise_tau=noise_tau,
     )
     grid = np.array(omegas, dtype=np.float64).reshape(-1)
     out = []
@@ -173,6 +176,8 @@ def classify(
     lyapunov_tol: float = DEFAULT_LYAPUNOV_TOL,
     period_tol: float = ind.DEFAULT_PERIOD_TOL,
     window: int = DEFAULT_WINDOW,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> RegimeResult:
     """Classify the motion at mesh frequency ω as periodic, quasi-periodic or chaotic.
 
@@ -191,6 +196,8 @@ def classify(
         period_tol: Lag ratio counted as a return (:func:`~.indicators.best_period`).
             Default 1e-3.
         window: Poincaré points (x13, x14) searched for a period. Default 64.
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou".
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         A :class:`RegimeResult`.
@@ -206,7 +213,7 @@ def classify(
     return classify_sweep(
         params, [omega], variance=variance, seed=seed, transient=transient,
         n_periods=n_periods, steps_per_period=steps_per_period, lyapunov_tol=lyapunov_tol,
-        period_tol=period_tol, window=window,
+        period_tol=period_tol, window=window, noise=noise, noise_tau=noise_tau,
     )[0]
 
 
@@ -288,6 +295,8 @@ def chaotic_windows(
     seed: int = 0,
     transient: int = DEFAULT_TRANSIENT,
     n_periods: int = DEFAULT_N_PERIODS,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> tuple[tuple[float, float], ...]:
     """The ω intervals whose motion is chaotic or quasi-periodic.
 
@@ -318,13 +327,15 @@ def chaotic_windows(
         variance=variance, grid=[float(g) for g in grid], steps=steps_per_period,
         seed=seed, transient=int(transient), n_periods=int(n_periods),
     )
+    if noise != "iid-period":  # the default model keeps its cache keys
+        inputs.update(noise=noise, noise_tau=noise_tau)
     key = _key("chaotic_windows", params, **inputs)
     cached = _load(key)
     if cached is not None:
         return cached
     res = classify_sweep(
         params, grid, variance=variance, seed=seed, transient=transient,
-        n_periods=n_periods, steps_per_period=steps_per_period,
+        n_periods=n_periods, steps_per_period=steps_per_period, noise=noise, noise_tau=noise_tau,
     )
     flags = np.array([r.regime != "periodic" for r in res])
     value = _intervals(grid, flags)
@@ -375,6 +386,8 @@ def chaos_onset(
     steps_per_period: int = 256,
     lyapunov_tol: float = DEFAULT_LYAPUNOV_TOL,
     dispersion_threshold: float = DEFAULT_DISPERSION_THRESHOLD,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> OnsetResult:
     """Lowest ω ≥ ``omega_from`` at which the motion is chaotic, by λ and by dispersion.
 
@@ -400,7 +413,8 @@ def chaos_onset(
     dispersion_threshold = v.nonnegative("dispersion_threshold", dispersion_threshold)
     kw = dict(
         variance=variance, seed=seed, transient=transient, n_periods=n_periods,
-        steps_per_period=steps_per_period, lyapunov_tol=lyapunov_tol,
+        steps_per_period=steps_per_period, lyapunov_tol=lyapunov_tol, noise=noise,
+        noise_tau=noise_tau,
     )
     res = classify_sweep(params, grid, **kw)
     lam = np.array([r.lyapunov for r in res])

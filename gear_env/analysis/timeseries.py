@@ -69,6 +69,8 @@ def time_series(
     n_points: int = 500,
     steps_per_period: int = 256,
     u0=None,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> TimeSeries:
     """Dense time history and Poincaré points at mesh frequency ω.
 
@@ -86,6 +88,9 @@ def time_series(
             dense history's period ends). Default 500.
         steps_per_period: RK4 steps per mesh period. Default 256.
         u0: Initial state (14,); ``None`` is zero.
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou"
+            (:mod:`gear_env.noise`).
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         A :class:`TimeSeries`.
@@ -101,7 +106,8 @@ def time_series(
     n_points = v.integer_at_least("n_points", n_points, n_periods)
     steps = v.integer_at_least("steps_per_period", steps_per_period, dyn.MIN_STEPS_PER_PERIOD)
     x0 = _state("u0", u0)
-    om = mesh_frequencies(omega, variance, transient + n_points, np.random.default_rng(seed))
+    om = mesh_frequencies(omega, variance, transient + n_points, np.random.default_rng(seed),
+                          noise=noise, noise_tau=noise_tau, steps_per_period=steps)
     x = x0
     if transient:
         x = dyn.period_map(x0, om[:transient], params=params, steps_per_period=steps, record=1)[-1]
