@@ -92,9 +92,13 @@ def noise_options_from_args(args: argparse.Namespace) -> dict:
     from gear_env.noise import check_noise
 
     if args.noise == "ou" and args.noise_tau is None:
-        raise ValueError("`--noise-tau` must be given (a correlation time > 0 in mesh periods) with --noise ou, got none.")
+        raise ValueError(
+            "`--noise-tau` must be given (a correlation time > 0 in mesh periods) with --noise ou, got none."
+        )
     if args.noise != "ou" and args.noise_tau is not None:
-        raise ValueError(f"`--noise-tau` is only used by --noise ou, got {args.noise_tau!r} with --noise {args.noise}.")
+        raise ValueError(
+            f"`--noise-tau` is only used by --noise ou, got {args.noise_tau!r} with --noise {args.noise}."
+        )
     try:
         noise, tau = check_noise(args.noise, args.noise_tau)
     except ValueError:

@@ -55,10 +55,14 @@ def check_noise(noise: str, noise_tau) -> tuple[str, float | None]:
     v.choice("noise", noise, NOISE_MODELS)
     if noise == "ou":
         if noise_tau is None:
-            raise ValueError("`noise_tau` must be a correlation time > 0 (mesh periods) for noise='ou', got None.")
+            raise ValueError(
+                "`noise_tau` must be a correlation time > 0 (mesh periods) for noise='ou', got None."
+            )
         return noise, v.positive("noise_tau", noise_tau)
     if noise_tau is not None:
-        raise ValueError(f"`noise_tau` is only used by noise='ou'; expected None with noise={noise!r}, got {noise_tau!r}.")
+        raise ValueError(
+            f"`noise_tau` is only used by noise='ou'; expected None with noise={noise!r}, got {noise_tau!r}."
+        )
     return noise, None
 
 
@@ -138,7 +142,9 @@ def draw_delta_omega(
             raise ValueError("`steps_per_period` must be given for noise='iid-step', got None.")
         shape = (n, v.integer_at_least("steps_per_period", steps_per_period, 1))
     if state is not None and noise != "ou":
-        raise ValueError(f"`state` is only used by noise='ou'; expected None with noise={noise!r}, got {state!r}.")
+        raise ValueError(
+            f"`state` is only used by noise='ou'; expected None with noise={noise!r}, got {state!r}."
+        )
     if variance == 0.0 or n == 0:
         return np.zeros(shape)
     sd = math.sqrt(variance)
