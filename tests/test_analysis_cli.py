@@ -87,6 +87,6 @@ def test_reproduce_quick(tmp_path):
     for needle in ("1.069", "0.000522", "Lyapunov", "dispersion", "## 6. Chaos onset"):
         assert needle in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert len(pngs) == 18
+    assert len(pngs) == 20  # 18 + the two sensitivity figures (issue 13)
     for name in pngs:
         assert f"]({name})" in text  # every figure is embedded

@@ -18,6 +18,7 @@ import numpy as np
 from gear_env.analysis import bifurcation as bif
 from gear_env.analysis import plotting
 from gear_env.analysis import regime as reg
+from gear_env.analysis import sensitivity as sens
 from gear_env.analysis.poincare import poincare_section
 from gear_env.analysis.timeseries import time_series
 from gear_env.params import ModelParams
@@ -85,6 +86,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
     variances = (0.0, *PAPER_VARIANCES)
     grid = reg._grid(0.46, 1.6, s.step)
     tasks = 5 + len(PAPER_OMEGAS) + 2 * len(PAPER_VARIANCES) + 1 + 4 + 2 * len(variances)
+    tasks += sens.n_units(len(PAPER_VARIANCES))
     from tqdm.auto import tqdm
 
     bar = tqdm(total=tasks, desc="reproduce", unit="task", disable=not progress)
@@ -188,6 +190,16 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
             for seed in (1, 2)
         ]
         step(f"onset seeds, variance {var:g}")
+
+    # 8. Sensitivity to the readings of the paper (issue 13), cached on disk per sweep.
+    t_sens = time.perf_counter()
+    study = sens.sensitivity_study(
+        PAPER_VARIANCES, [w for w, _ in PAPER_OMEGAS], PAPER_ONSET, PAPER_OMEGAS, _agrees_regime,
+        settings=sens.QUICK if quick else sens.FULL, tick=step)
+    figs["sens_lyap"] = sens.lyapunov_figure(study, out / "sensitivity_lyapunov.png",
+                                             PAPER_ONSET[0.0]).name
+    figs["sens_onset"] = sens.onset_figure(study, out / "sensitivity_onsets.png", PAPER_ONSET).name
+    sens_elapsed = time.perf_counter() - t_sens
     bar.close()
     elapsed = time.perf_counter() - t_start
 
@@ -212,8 +224,11 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
 
     text = _report(s, quick, elapsed, figs, named, noisy, fric, mu_diff, onsets, stats,
                    variances, hyst, seed_onsets)
+    text += "\n" + _sensitivity_report(study, figs, sens_elapsed)
     path = out / "REPORT.md"
-    path.write_text(text)
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)  # atomic: a killed run never leaves half a report
     return path
 
 
@@ -405,9 +420,98 @@ def _report(s, quick, elapsed, figs, named, noisy, fric, mu_diff, onsets, stats,
 
 
 def _agrees(paper_says: str, r) -> str:
+    return "yes" if _agrees_regime(paper_says, r.regime) else "no"
+
+
+def _agrees_regime(paper_says: str, regime: str) -> bool:
     says = paper_says.lower()
     if "chaos" in says:
-        return "yes" if r.regime == "chaotic" else "no"
+        return regime == "chaotic"
     if "quasi" in says:
-        return "yes" if r.regime == "quasi-periodic" else "no"
-    return "yes" if r.regime == "periodic" else "no"
+        return regime == "quasi-periodic"
+    return regime == "periodic"
+
+
+def _sensitivity_report(study: sens.StudyResult, figs: dict, elapsed: float) -> str:
+    L: list[str] = []
+    a = L.append
+    st = study.settings
+    det = {r.reading.model: r for r in study.readings}
+    rows = [(r, det[r.reading.model]) for r in (*study.readings, *study.noise_rows)]
+    cells = {id(r): sens.claim_cells(r, PAPER_ONSET, PAPER_OMEGAS, _agrees_regime, d) for r, d in rows}
+    n_claims = len(next(iter(cells.values())))
+    a("## 8. Sensitivity: which reading of the paper gives its numbers?")
+    a("")
+    a("The paper leaves choices open (MODEL.md, \"Readings of the paper\"). Each reading is a "
+      "documented option of `ModelParams` or of the noise model, with MODEL.md's choice the default; "
+      "this section runs the full factorial — bearing coupling `k_i2·f(x13)` (MODEL.md) or "
+      "`k_i2·x13` (printed) × friction factor μλ(θ) (MODEL.md), μη with η = ±1 (printed "
+      "nondimensional equations), or μ²η (the printed μ η F_f with F_f = μ F_m) × stiffness constant "
+      "or from the contact length — and each noise model (`iid-step`: the variance per RK4 step; "
+      f"`ou`: Ornstein–Uhlenbeck with correlation time {sens.OU_TAU:g} mesh periods, one pinion "
+      "revolution, stationary variance = the paper's) on the default and on the closest reading. "
+      "**Nothing is fitted**: every option is a reading of the paper's text or a physically "
+      "motivated noise model, and no parameter was tuned toward the paper's numbers.")
+    a("")
+    a(f"Method: deterministic sweep ω = 0.46 … 1.6 step {st.det_step:g}; onsets scanned above 0.8 "
+      f"(deterministic on that grid, under noise on 0.8 … 1.6 step {st.noise_step:g}), the bracket "
+      "before the first point past the threshold rescanned at "
+      f"{', '.join(f'{x:g}' for x in st.det_refine) or 'no finer step'} (deterministic) and "
+      f"{', '.join(f'{x:g}' for x in st.noise_refine) or 'no finer step'} (noise). Each point from "
+      f"the zero state, {st.transient} + {st.n_periods} mesh periods, {st.steps_per_period} RK4 "
+      f"steps per period, seed {st.seed}; the regime rules of sections 1–6. "
+      f"{study.n_points} ω points; computing them took {study.compute_seconds:.0f} s (summed over "
+      f"the sweeps, as recorded when each was computed); this run took {elapsed:.0f} s (every "
+      "sweep is cached on disk, so a rerun or a resumed run takes seconds).")
+    a("")
+    a("Agreement: the deterministic onset within ±0.01 of 1.069; the onsets under noise within "
+      "±0.01 of 1.05 (variance 0.000522) and ±0.025 of 0.95 and 0.9 (printed to 0.05); a criterion "
+      "firing at the scan start 0.8 (≤0.80: the map is scattered everywhere) is no onset; 'falls' "
+      "= strictly decreasing from variance 0 to 0.0522; regimes P periodic, QP quasi-periodic, "
+      "C chaotic against the paper's words. ✓ agrees, ✗ does not.")
+    a("")
+    heads = (["reading", "onset det. (1.069)"]
+             + [f"λ onset {v:g} ({PAPER_ONSET[v]})" for v in PAPER_VARIANCES] + ["λ onset falls"]
+             + [f"D onset {v:g} ({PAPER_ONSET[v]})" for v in PAPER_VARIANCES] + ["D onset falls"]
+             + [f"{w} ({_short(says)})" for w, says in PAPER_OMEGAS]
+             + ["agreed", "chaotic windows (det., λ)"])
+    a("| " + " | ".join(heads) + " |")
+    a("|" + "---|" * len(heads))
+    for r, d in rows:
+        mark = " (MODEL.md)" if r.reading == sens.factorial()[0] else ""
+        c = cells[id(r)]
+        body = [f"{t} {'✓' if ok else '✗'}" for t, ok in c]
+        n_ok = sum(ok for _, ok in c)
+        a(f"| {r.reading.label}{mark} | " + " | ".join(body)
+          + f" | {n_ok}/{n_claims} | {_windows_text(d.windows)} |")
+    a("")
+    a(f"![λ under each reading]({figs['sens_lyap']})")
+    a("")
+    a(f"![onsets under each reading]({figs['sens_onset']})")
+    a("")
+    both = [r for r, _ in rows if cells[id(r)][0][1] and (cells[id(r)][4][1] or cells[id(r)][8][1])]
+    det_ok = [r for r, _ in rows if cells[id(r)][0][1]]
+    fall_ok = [r for r, _ in rows if cells[id(r)][4][1] or cells[id(r)][8][1]]
+    closest = next(r for r in study.readings if r.reading == study.closest)
+    cc = cells[id(closest)]
+    a("**Answer.** " + (
+        "Yes: " + "; ".join(r.reading.label for r in both) + " reproduce(s) both the deterministic "
+        "onset 1.069 ± 0.01 and an onset that falls with the variance."
+        if both else
+        "No documented reading reproduces both the deterministic onset 1.069 ± 0.01 and an onset "
+        "that falls with the variance."))
+    a(f"Deterministic onset within ±0.01 of 1.069: "
+      f"{'; '.join(r.reading.label for r in det_ok) if det_ok else 'no reading'}. "
+      f"Onset falling with variance (either criterion): "
+      f"{'; '.join(r.reading.label for r in fall_ok) if fall_ok else 'no reading or noise model'}. "
+      f"The closest reading (most claims agreed, then nearest deterministic onset) is "
+      f"**{study.closest.label}**: {sum(ok for _, ok in cc)}/{n_claims} claims, deterministic "
+      f"onset {cc[0][0]} against 1.069, λ onsets {', '.join(t for t, _ in cc[1:4])} and "
+      f"dispersion onsets {', '.join(t for t, _ in cc[5:8])} against 1.05, 0.95, 0.9.")
+    a("")
+    return "\n".join(L)
+
+
+def _short(says: str) -> str:
+    s = says.lower()
+    return "C" if "chaos" in s else ("QP" if "quasi" in s else "P")
