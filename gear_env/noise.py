@@ -80,15 +80,36 @@ def _iid(rng: np.random.Generator, sd: float, floor: float, n: int) -> np.ndarra
 
 
 @njit(cache=True)
+def ou_next_nb(z, pos, prev, rho, a, sd, floor):
+    """The next accepted OU value from the standard normals ``z[pos:]`` (numba).
+
+    Returns ``(d, pos)``: d = σ z (stationary start, ``prev`` NaN) or ρ prev + a z,
+    skipping (drawing again) the innovations that put Δω below ``floor``; ``d`` is NaN
+    when ``z`` runs out first (``pos`` then unchanged: refill and call again). The one
+    place the OU recursion is written, for `draw_delta_omega` and the env's step.
+    """
+    p = pos
+    while p < z.shape[0]:
+        d = sd * z[p] if math.isnan(prev) else rho * prev + a * z[p]
+        p += 1
+        if d >= floor:
+            return d, p
+    return math.nan, pos
+
+
+@njit(cache=True)
 def _ou_fill(z, out, filled, prev, rho, a, sd, floor):
     # Consume the standard normals z in order; a value below the floor is skipped (its
     # innovation is drawn again). prev is NaN before the first (stationary) value.
-    for i in range(z.shape[0]):
-        d = sd * z[i] if math.isnan(prev) else rho * prev + a * z[i]
-        if d >= floor:
-            out[filled] = d
-            filled += 1
-            prev = d
+    pos = 0
+    while filled < out.shape[0]:
+        d, p = ou_next_nb(z, pos, prev, rho, a, sd, floor)
+        if math.isnan(d):
+            break
+        out[filled] = d
+        filled += 1
+        prev = d
+        pos = p
     return filled, prev
 
 
