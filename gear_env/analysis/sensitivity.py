@@ -295,8 +295,11 @@ def _onset_ok(o: Onset | None, target: float, tol: float) -> bool:
 
 
 def onset_tolerance(variance: float) -> float:
-    """Agreement tolerance: ±0.01 for 1.069 and 1.05 (printed to 0.01 or better),
-    ±0.025 for 0.95 and 0.9 (printed to 0.05: half of that)."""
+    """Agreement tolerance on an onset at ``variance``.
+
+    ±0.01 for 1.069 and 1.05 (printed to 0.01 or better), ±0.025 for 0.95 and 0.9
+    (printed to 0.05: half of that).
+    """
     return 0.01 if variance <= 0.000522 else 0.025
 
 
