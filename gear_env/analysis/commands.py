@@ -177,7 +177,10 @@ def register(subparsers) -> None:
         "reproduce", help="regenerate every result of the paper with this model into DIR/REPORT.md",
         description="Bifurcation diagrams (deterministic, three noise levels, μ = 0 and 0.5), "
                     "Poincaré maps and time histories at the paper's ω values, Lyapunov curves and "
-                    "the chaos-onset table against the paper's. About 2-4 minutes on 2 cores.",
+                    "the chaos-onset table against the paper's, and the sensitivity of the paper's "
+                    "claims to the readings of its text and to the noise model (section 8; its sweeps "
+                    "are cached under $GEAR_ENV_CACHE_DIR, so a rerun or a resumed run is quick). "
+                    "About 6-12 minutes on 2 cores from a cold cache.",
     )
     p.add_argument("--out", required=True, help="output directory (created)")
     p.add_argument("--quick", action="store_true", help="coarse grids, for testing (< 1 minute)")

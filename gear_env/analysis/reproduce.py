@@ -2,7 +2,8 @@
 
 ``reproduce(out; progress=True, quick=False) -> Path`` writes ``DIR/REPORT.md`` and its
 PNG figures. Nothing here is tuned to the paper: the model is MODEL.md's with its
-defaults, and the numbers in the report are whatever the model gives.
+defaults, and the numbers in the report are whatever the model gives. Section 8 runs
+the readings × claims study of :mod:`.sensitivity` (cached on disk per sweep).
 """
 
 from __future__ import annotations
@@ -414,7 +415,8 @@ def _report(s, quick, elapsed, figs, named, noisy, fric, mu_diff, onsets, stats,
       "initial state, step size, transient and the way chaos was judged are not given. Any of "
       "these moves bifurcation points in ω. The paper judges chaos from figures; a Lyapunov "
       "exponent is the quantitative test, and under noise the two criteria answer different "
-      "questions. The model was not adjusted to bring the numbers closer.")
+      "questions. The model was not adjusted to bring the numbers closer. Section 8 measures how "
+      "far each documented reading of the paper moves these results.")
     a("")
     return "\n".join(L)
 
@@ -493,6 +495,14 @@ def _sensitivity_report(study: sens.StudyResult, figs: dict, elapsed: float) -> 
     det_ok = [r for r, _ in rows if cells[id(r)][0][1]]
     fall_ok = [r for r, _ in rows if cells[id(r)][4][1] or cells[id(r)][8][1]]
     closest = next(r for r in study.readings if r.reading == study.closest)
+    claim_names = heads[1:-2]
+    hits = []
+    for j, name in enumerate(claim_names):
+        who = [r.reading.label for r, _ in rows if cells[id(r)][j][1]]
+        if who and len(who) < len(rows):
+            hits.append(f"{name}: {'; '.join(who)}")
+    everyone = [name for j, name in enumerate(claim_names) if all(cells[id(r)][j][1] for r, _ in rows)]
+    nobody = [name for j, name in enumerate(claim_names) if not any(cells[id(r)][j][1] for r, _ in rows)]
     cc = cells[id(closest)]
     a("**Answer.** " + (
         "Yes: " + "; ".join(r.reading.label for r in both) + " reproduce(s) both the deterministic "
@@ -509,7 +519,67 @@ def _sensitivity_report(study: sens.StudyResult, figs: dict, elapsed: float) -> 
       f"onset {cc[0][0]} against 1.069, λ onsets {', '.join(t for t, _ in cc[1:4])} and "
       f"dispersion onsets {', '.join(t for t, _ in cc[5:8])} against 1.05, 0.95, 0.9.")
     a("")
+    a(_main_effects(study))
+    a("")
+    a(_implication(study, cc, n_claims, bool(both), nobody))
+    a("")
+    a(f"Claims every row reproduces: {', '.join(everyone) or 'none'}. Claims no row reproduces: "
+      f"{', '.join(nobody) or 'none'}. Claims only some rows reproduce:")
+    a("")
+    for h in hits:
+        a(f"- {h}")
+    a("")
     return "\n".join(L)
+
+
+def _main_effects(study: sens.StudyResult) -> str:
+    """Shift of the deterministic onset when one option changes, the others held."""
+    od = {r.reading: r.onset_det.omega for r in study.readings if r.onset_det is not None}
+    parts = []
+    for name, base, alts in (("coupling", "backlash", ("linear",)),
+                             ("friction", "lambda", ("eta", "eta-mu2")),
+                             ("stiffness", "constant", ("contact-length",))):
+        for alt in alts:
+            d = []
+            for r0, w0 in od.items():
+                if getattr(r0, name) != base or w0 is None:
+                    continue
+                w1 = od.get(sens.Reading(**{**{k: getattr(r0, k) for k in
+                                               ("coupling", "friction", "stiffness")}, name: alt}))
+                if w1 is not None:
+                    d.append(w1 - w0)
+            if d:
+                parts.append(f"{name} {base} → {alt}: {np.mean(d):+.3f} on average "
+                             f"({min(d):+.3f} … {max(d):+.3f} over the other options)")
+    return ("**What moves the onset.** Change of the deterministic onset when one option "
+            "changes and the others are held: " + "; ".join(parts) + ".")
+
+
+def _implication(study: sens.StudyResult, cc, n_claims: int, both: bool, nobody) -> str:
+    c = study.closest
+    falls = cc[4][1] or cc[8][1]
+    text = (f"**What it implies.** The reading closest to the paper is {c.label}"
+            + (" — the paper's equations as printed (k_i2·x13)" if c.coupling == "linear" else "")
+            + (" with a contact-length (time-varying) mesh stiffness, which the paper's text names "
+               "(\"time-varying meshing stiffness\") but its nondimensional equations do not print"
+               if c.stiffness == "contact-length" else "")
+            + f". It agrees with {sum(ok for _, ok in cc)} of {n_claims} claims: deterministic "
+              f"onset {cc[0][0]} against 1.069")
+    if falls:
+        text += (", and an onset that falls with the variance by the Lyapunov criterion "
+                 f"({cc[0][0]}, {', '.join(t for t, _ in cc[1:4])} against 1.069, 1.05, 0.95, 0.9): "
+                 "the paper's trend, though not its values")
+    if both:
+        text += ". This reading reproduces the paper's onset and its fall with the variance."
+        return text
+    text += (". That the paper's numbers are closest under this reading suggests its figures were "
+             "computed from the equations as printed rather than from its definition of F_m"
+             if c.coupling == "linear" else ".")
+    text += (f". No documented reading or noise model reproduces {', '.join(nobody)}"
+             if nobody else ". Every claim is reproduced by some row, but no row reproduces all")
+    text += (", so some choice the paper does not document (step size, transient, initial state, "
+             "how chaos was judged from the figures) remains. The study uses one noise seed (0).")
+    return text
 
 
 def _short(says: str) -> str:

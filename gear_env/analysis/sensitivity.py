@@ -94,6 +94,9 @@ class Settings:
         det_step: Step of the deterministic coarse grid over 0.46..1.6.
         noise_step: Step of the coarse grid over 0.8..1.6 under noise.
         det_refine: Scan steps refining the deterministic onset bracket, coarse to fine.
+            One 0.001 level: λ is not monotone near the onset (1.183 chaotic, 1.184 not,
+            1.185 chaotic for MODEL.md), so a coarser intermediate level can step over
+            the first chaotic point that section 6's 0.001 scan finds.
         noise_refine: The same under noise.
         transient: Transient mesh periods per point (regime default 1000).
         n_periods: Averaging mesh periods per point (regime default 2000).
@@ -103,7 +106,7 @@ class Settings:
 
     det_step: float = 0.02
     noise_step: float = 0.04
-    det_refine: tuple[float, ...] = (0.004, 0.001)
+    det_refine: tuple[float, ...] = (0.001,)
     noise_refine: tuple[float, ...] = (0.008, 0.001)
     transient: int = reg.DEFAULT_TRANSIENT
     n_periods: int = reg.DEFAULT_N_PERIODS
