@@ -423,20 +423,22 @@ def onset_figure(study: StudyResult, path, paper_onset: dict):
 
     variances = sorted(v for v in paper_onset if v > 0)
     xs = np.arange(len(variances) + 1)
-    fig, ax = plt.subplots(figsize=(9, 5.5))
+    fig, ax = plt.subplots(figsize=(12, 6))
     det = {r.reading.model: r for r in study.readings}
-    for r in (*study.readings, *study.noise_rows):
+    colors = plt.get_cmap("tab20").colors
+    for i, r in enumerate((*study.readings, *study.noise_rows)):
         od = det[r.reading.model].onset_det
         ys = [od.omega if od is not None else np.nan]
         ys += [r.onsets[(v, "lyapunov")].omega or np.nan for v in variances]
-        ax.plot(xs, ys, "o-" if r in study.readings else "s--", lw=0.8, ms=3, label=r.reading.label)
+        ax.plot(xs, ys, "o-" if r in study.readings else "s--", lw=1.0, ms=3.5,
+                color=colors[i % len(colors)], label=r.reading.label)
     ax.plot(xs, [paper_onset[0.0]] + [paper_onset[v] for v in variances], "k*-", ms=10, lw=2,
             label="paper")
     ax.set_xticks(xs, ["0"] + [f"{v:g}" for v in variances])
     ax.set_xlabel("variance of Δω")
     ax.set_ylabel("chaos onset above 0.8 (λ > 1e-3)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=6.5, ncol=2, loc="lower left")
+    ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_title("Chaos onset by the Lyapunov criterion: every reading and noise model")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
