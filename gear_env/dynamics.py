@@ -33,10 +33,11 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 from gear_env import _validate as v
-from gear_env.geometry import G_LMEAN, contact_nb, pack_geometry
+from gear_env.geometry import G_LMEAN, contact_nb, pack_geometry, sliding_sign_nb
 from gear_env.params import (  # noqa: F401  (re-exported coefficient layout)
     C_B,
     C_DXI,
@@ -44,6 +45,7 @@ from gear_env.params import (  # noqa: F401  (re-exported coefficient layout)
     C_FM,
     C_K1,
     C_K2,
+    C_LINCOUPLE,
     C_MU,
     C_XI1,
     C_XI2,
@@ -69,9 +71,10 @@ MIN_STEPS_PER_PERIOD = 8  # issue 2: fewer steps per period is refused
 # of `_block_steps`) call the same `_rk4_step_s`, which calls `_rhs_s` four times, so
 # the scalar and the SIMD forms compile to the same IEEE operations in the same order
 # (fastmath off: no fma contraction, no reassociation) and every lane is bit-identical
-# to the scalar run. Issue 13's per-lane "reading" flags are one more coefficient
-# ``c[cb + C_FLAG * cs]`` and a select here; a per-step Ω (issue 13) sets the lanes' step
-# constants (`set_lane_period_nb`) before each step instead of each period.
+# to the scalar run. The coupling reading (issue 13) is one more coefficient
+# ``c[cb + C_LINCOUPLE * cs]`` and a select here; a per-step Ω (noise="iid-step") sets
+# the lanes' step constants (`set_lane_period_nb`) before each step instead of each
+# period (`block_step_nb`).
 
 @njit(cache=True, inline="always")
 def _backlash(x, b):
@@ -88,14 +91,17 @@ def _rhs_s(s, c, cb, cs, lam, big_lam, kappa, cos_te, omega2):
     x14 = s[13]
     fb = _backlash(s[12], c[cb + (C_B) * cs])
     kf = kappa * fb
+    # Reading coupling="linear": the paper's printed k_i2·x13 in M_i (MODEL.md, Readings).
+    # A select, like the backlash clamp, so that the SIMD lane loop still vectorises.
+    kc = kappa * s[12] if c[cb + (C_LINCOUPLE) * cs] != 0.0 else kf
     mu = c[cb + (C_MU) * cs]
-    m1 = 2.0 * c[cb + (C_XI2 + 0) * cs] * x14 + c[cb + (C_K2 + 0) * cs] * kf
-    m2 = 2.0 * c[cb + (C_XI2 + 1) * cs] * x14 + c[cb + (C_K2 + 1) * cs] * kf
-    m3 = 2.0 * c[cb + (C_XI2 + 2) * cs] * x14 + c[cb + (C_K2 + 2) * cs] * kf
-    m4 = 2.0 * c[cb + (C_XI2 + 3) * cs] * x14 + c[cb + (C_K2 + 3) * cs] * kf
-    m5 = 2.0 * c[cb + (C_XI2 + 4) * cs] * x14 + c[cb + (C_K2 + 4) * cs] * kf
-    m6 = 2.0 * c[cb + (C_XI2 + 5) * cs] * x14 + c[cb + (C_K2 + 5) * cs] * kf
-    m7 = 2.0 * c[cb + (C_XI2 + 6) * cs] * x14 + c[cb + (C_K2 + 6) * cs] * kf
+    m1 = 2.0 * c[cb + (C_XI2 + 0) * cs] * x14 + c[cb + (C_K2 + 0) * cs] * kc
+    m2 = 2.0 * c[cb + (C_XI2 + 1) * cs] * x14 + c[cb + (C_K2 + 1) * cs] * kc
+    m3 = 2.0 * c[cb + (C_XI2 + 2) * cs] * x14 + c[cb + (C_K2 + 2) * cs] * kc
+    m4 = 2.0 * c[cb + (C_XI2 + 3) * cs] * x14 + c[cb + (C_K2 + 3) * cs] * kc
+    m5 = 2.0 * c[cb + (C_XI2 + 4) * cs] * x14 + c[cb + (C_K2 + 4) * cs] * kc
+    m6 = 2.0 * c[cb + (C_XI2 + 5) * cs] * x14 + c[cb + (C_K2 + 5) * cs] * kc
+    m7 = 2.0 * c[cb + (C_XI2 + 6) * cs] * x14 + c[cb + (C_K2 + 6) * cs] * kc
     a2 = -2.0 * c[cb + (C_XI1 + 0) * cs] * s[1] - c[cb + (C_K1 + 0) * cs] * s[0] - mu * lam * m1
     a4 = -2.0 * c[cb + (C_XI1 + 1) * cs] * s[3] - c[cb + (C_K1 + 1) * cs] * s[2] - m2
     a6 = -2.0 * c[cb + (C_XI1 + 2) * cs] * s[5] - c[cb + (C_K1 + 2) * cs] * s[4] + m3
@@ -246,11 +252,11 @@ W_H = N_STATE + NC
 W_SIZE = (N_STATE + NC + 4) * LANES
 
 
-@njit(cache=True)
-def _block_steps(w, tab, n_steps):
-    # One mesh period (N RK4 steps) of the LANES lanes of the work vector w.
+@njit(cache=True, inline="always")
+def _lane_steps(w, tab, first, last):
+    # RK4 steps first..last-1 of the period, for the LANES lanes of the work vector w.
     L = LANES
-    for s in range(n_steps):
+    for s in range(first, last):
         m = 2 * s
         t0 = (tab[m, 0], tab[m, 1], tab[m, 2], tab[m, 3])
         t1 = (tab[m + 1, 0], tab[m + 1, 1], tab[m + 1, 2], tab[m + 1, 3])
@@ -279,6 +285,23 @@ def _block_steps(w, tab, n_steps):
             w[11 * L + q] = r[11]
             w[12 * L + q] = r[12]
             w[13 * L + q] = r[13]
+
+
+@njit(cache=True)
+def _block_steps(w, tab, n_steps):
+    # One mesh period (N RK4 steps) of the LANES lanes of the work vector w.
+    _lane_steps(w, tab, 0, n_steps)
+
+
+@njit(cache=True)
+def block_step_nb(w, tab, s):
+    """Advance the LANES lanes of ``w`` by RK4 step ``s`` of the period only (in place).
+
+    For a per-step Ω (noise="iid-step"): call `set_lane_period_nb` with step s's Ω of
+    each lane, then this, for s = 0..N-1. Each lane is bit-identical to the scalar
+    ``_rk4_steps(x, c, tab, Ω_s, N, s, s + 1)``.
+    """
+    _lane_steps(w, tab, s, s + 1)
 
 
 @njit(cache=True)
@@ -339,7 +362,8 @@ def advance_rows_nb(xs, omegas, cs, j0, j1, tab, n_steps, out, skip):
 
     Args:
         xs: (B, 14) states; rows j0..j1-1 are overwritten with the last period's end.
-        omegas: (B, P) mesh frequency of each row in each period.
+        omegas: (B, P) mesh frequency of each row in each period, or (B, P, N) one
+            per RK4 step (noise="iid-step"; `lanes_period_nb`).
         cs: (B, NC) packed coefficients per row.
         j0: First row.
         j1: One past the last row (any count; a last partial block is padded with a
@@ -350,16 +374,17 @@ def advance_rows_nb(xs, omegas, cs, j0, j1, tab, n_steps, out, skip):
         skip: Periods not recorded.
     """
     w = np.empty(W_SIZE)
+    rows = np.empty(LANES, dtype=np.int64)
     for g in range(j0, j1, LANES):
         n_live = min(LANES, j1 - g)
         for q in range(LANES):
             j = g + q if q < n_live else g
             set_lane_state_nb(w, q, xs[j])
             set_lane_coefs_nb(w, q, cs[j])
+        for q in range(LANES):
+            rows[q] = g + q if q < n_live else g
         for k in range(omegas.shape[1]):
-            for q in range(LANES):
-                set_lane_period_nb(w, q, omegas[g + q if q < n_live else g, k], n_steps)
-            _block_steps(w, tab, n_steps)
+            lanes_period_nb(w, tab, n_steps, omegas, rows, k)
             if k >= skip:
                 for q in range(n_live):
                     get_lane_state_nb(w, q, out[g + q, k - skip])
@@ -425,11 +450,131 @@ def _time_history(x, omegas, c, tab, n_steps, tau_out, x_out):
         tau += TWO_PI / omegas[k]
 
 
+# ----------------------------------------------------------------------------------
+# Per-RK4-step frequencies (noise="iid-step"): new loops over the same `_rk4_steps`
+# ----------------------------------------------------------------------------------
+
+
 @njit(cache=True)
-def _rhs_continuous(t, y, c, g, kappa_mode, phi, omega, out):
+def rk4_period_steps(x, c, tab, omegas, n_steps, k1, k2, k3, k4, tmp):
+    """`rk4_period` with its own Ω for each of the N steps: ``omegas`` is (N,).
+
+    Step s covers the phases θ = 2π s/N .. 2π (s+1)/N at Ω = omegas[s], so the tables
+    stay exact. ``k1`` .. ``tmp`` are unused, as in `rk4_period`. Returns the period's
+    duration Σ_s 2π/(Ω_s N).
+    """
+    dur = 0.0
+    for s in range(n_steps):
+        _rk4_steps(x, c, tab, omegas[s], n_steps, s, s + 1)
+        dur += TWO_PI / (omegas[s] * n_steps)
+    return dur
+
+
+def period_nb(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
+    """One mesh period in njit code, for a scalar Ω_k or an (N,) row of step Ω's.
+
+    Dispatches at compile time to `rk4_period` (scalar, bit-identical to it) or to
+    `rk4_period_steps`, so one njit loop over ``omegas[k]`` serves (P,) and (P, N)
+    frequency arrays. Returns the period's duration.
+    """
+    raise NotImplementedError("period_nb is only callable from numba-compiled code")
+
+
+@overload(period_nb, jit_options={"cache": True})
+def _period_nb_overload(x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp):
+    if isinstance(omega, types.Array):
+        return lambda x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp: rk4_period_steps(
+            x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp)
+    return lambda x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp: rk4_period(
+        x, c, tab, omega, n_steps, k1, k2, k3, k4, tmp)
+
+
+def lanes_period_nb(w, tab, n_steps, omegas, rows, k):
+    """One mesh period of the SIMD block ``w``: lane q at the Ω's of ``omegas[rows[q], k]``.
+
+    ``omegas`` is (B, P) (one Ω per period: `set_lane_period_nb` then the N steps, the
+    default path) or (B, P, N) (one Ω per RK4 step, noise="iid-step":
+    `set_lane_period_nb` before every `block_step_nb`); the choice is made at compile
+    time. ``rows`` is a (LANES,) int64 array. Every lane is bit-identical to
+    `period_nb` on its row alone. njit code only.
+    """
+    raise NotImplementedError("lanes_period_nb is only callable from numba-compiled code")
+
+
+@overload(lanes_period_nb, jit_options={"cache": True})
+def _lanes_period_nb_overload(w, tab, n_steps, omegas, rows, k):
+    if omegas.ndim == 3:
+
+        def steps(w, tab, n_steps, omegas, rows, k):
+            for s in range(n_steps):
+                for q in range(LANES):
+                    set_lane_period_nb(w, q, omegas[rows[q], k, s], n_steps)
+                block_step_nb(w, tab, s)
+
+        return steps
+
+    def period(w, tab, n_steps, omegas, rows, k):
+        for q in range(LANES):
+            set_lane_period_nb(w, q, omegas[rows[q], k], n_steps)
+        _block_steps(w, tab, n_steps)
+
+    return period
+
+
+def period_duration_nb(omega, n_steps):
+    """Nondimensional duration of one period: 2π/Ω_k, or Σ_s 2π/(Ω_s N) for an (N,) row."""
+    raise NotImplementedError("period_duration_nb is only callable from numba-compiled code")
+
+
+@overload(period_duration_nb, jit_options={"cache": True})
+def _period_duration_nb_overload(omega, n_steps):
+    if isinstance(omega, types.Array):
+
+        def steps(omega, n_steps):
+            dur = 0.0
+            for s in range(n_steps):
+                dur += TWO_PI / (omega[s] * n_steps)
+            return dur
+
+        return steps
+    return lambda omega, n_steps: TWO_PI / omega
+
+
+@njit(cache=True)
+def _advance_steps(x, omegas, c, tab, n_steps, out, skip):
+    """`_advance` for (P, N) step frequencies."""
+    for k in range(omegas.shape[0]):
+        for s in range(n_steps):
+            _rk4_steps(x, c, tab, omegas[k, s], n_steps, s, s + 1)
+        if k >= skip:
+            for i in range(N_STATE):
+                out[k - skip, i] = x[i]
+
+
+@njit(cache=True)
+def _time_history_steps(x, omegas, c, tab, n_steps, tau_out, x_out):
+    """`_time_history` for (P, N) step frequencies."""
+    row = 0
+    tau = 0.0
+    tau_out[0] = 0.0
+    x_out[0, :] = x
+    for k in range(omegas.shape[0]):
+        for s in range(n_steps):
+            om = omegas[k, s]
+            _rk4_steps(x, c, tab, om, n_steps, s, s + 1)
+            tau += TWO_PI / (om * n_steps)
+            row += 1
+            tau_out[row] = tau
+            x_out[row, :] = x
+
+
+@njit(cache=True)
+def _rhs_continuous(t, y, c, g, kappa_mode, phi, omega, out, eta_mode=0):
     """The same RHS at a continuous time t of a period that started at θ = 0."""
     theta = omega * t
     length, lam, big_lam = contact_nb(theta / TWO_PI, g)
+    if eta_mode == 1:  # friction readings "eta", "eta-mu2"
+        lam, big_lam = sliding_sign_nb(theta / TWO_PI, g)
     kappa = length / g[G_LMEAN] if kappa_mode == 1 else 1.0
     s = (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7], y[8], y[9], y[10], y[11], y[12], y[13])
     r = _rhs_s(s, c, 0, 1, lam, big_lam, kappa, math.cos(theta + phi), omega * omega)
@@ -447,12 +592,16 @@ def _steps(steps_per_period) -> int:
 
 
 @lru_cache(maxsize=64)
-def _tables(geometry: GearGeometry, stiffness: str, phi: float, n_steps: int) -> np.ndarray:
+def _tables(
+    geometry: GearGeometry, stiffness: str, phi: float, n_steps: int, friction: str = "lambda"
+) -> np.ndarray:
     theta = np.pi * np.arange(2 * n_steps + 1) / n_steps
     g = pack_geometry(geometry)
     tab = np.empty((theta.shape[0], 4))
     for m, th in enumerate(theta):
         length, lam, big_lam = contact_nb(th / TWO_PI, g)
+        if friction != "lambda":  # the η readings replace λ, Λ (MODEL.md, Readings)
+            lam, big_lam = sliding_sign_nb(th / TWO_PI, g)
         tab[m, T_LAM] = lam
         tab[m, T_BIGLAM] = big_lam
         tab[m, T_KAPPA] = length / g[G_LMEAN] if stiffness == "contact-length" else 1.0
@@ -465,15 +614,19 @@ def mesh_tables(params: ModelParams, steps_per_period: int = 256) -> np.ndarray:
     """λ, Λ, κ and cos(θ + φ) at the 2N+1 RK4 stage phases θ_m = π m / N.
 
     Args:
-        params: The model; only its geometry, stiffness mode and φ matter here.
+        params: The model; only its geometry, stiffness and friction readings and φ
+            matter here.
         steps_per_period: N, RK4 steps per mesh period (>= 8).
 
     Returns:
         Read-only (2N+1, 4) float64 array with columns ``T_LAM``, ``T_BIGLAM``,
-        ``T_KAPPA``, ``T_COS``. Cached per (geometry, stiffness, φ, N).
+        ``T_KAPPA``, ``T_COS``. Under ``friction="eta"``/``"eta-mu2"`` the first two
+        columns hold η(θ) and η(θ)(S1 + S2)(θ) instead of λ and Λ
+        (`gear_env.geometry.sliding_sign_nb`). Cached per (geometry, stiffness, φ, N,
+        friction).
     """
     n = _steps(steps_per_period)
-    return _tables(params.geometry, params.stiffness, float(params.phi), n)
+    return _tables(params.geometry, params.stiffness, float(params.phi), n, params.friction)
 
 
 def _state(name: str, x, batch: bool) -> np.ndarray:
@@ -517,7 +670,8 @@ def period_map(
 
     Args:
         x0: (14,) initial state at θ = 0 (MODEL.md's default is zeros).
-        omegas: (P,) the mesh frequency Ω_k of each period, ω + Δω_k.
+        omegas: (P,) the mesh frequency Ω_k of each period, ω + Δω_k; or (P, N), one
+            Ω per RK4 step (``noise="iid-step"``).
         params: The model; MODEL.md defaults if None.
         steps_per_period: N, classical RK4 steps per mesh period (>= 8).
         record: Keep only the last ``record`` Poincaré points (default: all P).
@@ -528,11 +682,20 @@ def period_map(
     params = ModelParams() if params is None else params
     n = _steps(steps_per_period)
     x = _state("x0", x0, batch=False)
-    om = _frequencies(omegas, "(P,)", 1)
+    om = _frequencies(omegas, "(P,) or (P, N)", _ndim(omegas, 1, n))
     r = _record(record, om.shape[0])
     out = np.empty((r, N_STATE))
-    _advance(x, om, params.pack(), mesh_tables(params, n), n, out, om.shape[0] - r)
+    advance_ = _advance if om.ndim == 1 else _advance_steps
+    advance_(x, om, params.pack(), mesh_tables(params, n), n, out, om.shape[0] - r)
     return out
+
+
+def _ndim(omegas, base: int, n: int) -> int:
+    # base dimensions for per-period Ω, base + 1 when the last axis holds the N step Ω's.
+    shape = np.shape(omegas)
+    if len(shape) == base + 1 and shape[-1] == n:
+        return base + 1
+    return base
 
 
 def period_map_batch(
@@ -548,7 +711,8 @@ def period_map_batch(
 
     Args:
         x0: (B, 14) initial states.
-        omegas: (B, P) mesh frequencies per trajectory and period.
+        omegas: (B, P) mesh frequencies per trajectory and period, or (B, P, N) per
+            RK4 step (``noise="iid-step"``).
         coefs: (B, NC) packed coefficients (rows of ``ModelParams.pack()``), or one (NC,)
             row shared by every trajectory.
         tables: (2N+1, 4) ``mesh_tables(params, N)``, shared by the batch.
@@ -561,14 +725,14 @@ def period_map_batch(
     """
     n = _steps(steps_per_period)
     xs = _state("x0", x0, batch=True)
-    om = _frequencies(omegas, "(B, P)", 2)
+    om = _frequencies(omegas, "(B, P) or (B, P, N)", _ndim(omegas, 2, n))
     if om.shape[0] != xs.shape[0]:
         raise ValueError(f"`omegas` must have {xs.shape[0]} rows (one per state), got {om.shape[0]}.")
     cs = _coefs(coefs, xs.shape[0])
     _check_tables(tables, n)
     r = _record(record, om.shape[1])
     out = np.empty((xs.shape[0], r, N_STATE))
-    _advance_batch(xs, om, cs, tables, n, out, om.shape[1] - r)
+    _advance_batch(xs, om, cs, tables, n, out, om.shape[1] - r)  # SIMD for (B, P) and (B, P, N)
     return out
 
 
@@ -613,7 +777,7 @@ def time_history(
     params: ModelParams | None = None,
     steps_per_period: int = 256,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The state at every RK4 step over the periods ``omegas``.
+    """The state at every RK4 step over the periods ``omegas`` ((P,), or (P, N) per step).
 
     Returns:
         ``(tau, X)``: (P N + 1,) nondimensional times and (P N + 1, 14) states; the
@@ -622,11 +786,12 @@ def time_history(
     params = ModelParams() if params is None else params
     n = _steps(steps_per_period)
     x = _state("x0", x0, batch=False)
-    om = _frequencies(omegas, "(P,)", 1)
+    om = _frequencies(omegas, "(P,) or (P, N)", _ndim(omegas, 1, n))
     rows = om.shape[0] * n + 1
     tau = np.empty(rows)
     xs = np.empty((rows, N_STATE))
-    _time_history(x, om, params.pack(), mesh_tables(params, n), n, tau, xs)
+    history_ = _time_history if om.ndim == 1 else _time_history_steps
+    history_(x, om, params.pack(), mesh_tables(params, n), n, tau, xs)
     return tau, xs
 
 
@@ -643,11 +808,12 @@ def make_rhs(params: ModelParams | None = None, omega: float = 1.0):
     c = params.pack()
     g = pack_geometry(params.geometry)
     mode = 1 if params.stiffness == "contact-length" else 0
+    eta_mode = 0 if params.friction == "lambda" else 1
     phi = float(params.phi)
 
     def f(t, y):
         out = np.empty(N_STATE)
-        _rhs_continuous(t, y, c, g, mode, phi, omega, out)
+        _rhs_continuous(t, y, c, g, mode, phi, omega, out, eta_mode)
         return out
 
     return f

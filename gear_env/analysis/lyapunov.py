@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
-from gear_env.noise import mesh_frequencies
+from gear_env.noise import check_noise, mesh_frequencies, period_durations
 from gear_env.params import ModelParams
 
 NSTATE = 14
@@ -71,20 +71,21 @@ def _benettin_block(X0, omegas, coefs, tab, n_steps, n_transient, d0, renorm_eve
     tau = np.zeros(_TWINS)
     m = np.zeros(_TWINS, dtype=np.int64)
     since = 0
+    rows = np.empty(dyn.LANES, dtype=np.int64)  # lanes 2q, 2q + 1 read run j0 + q's Ω's
+    for q in range(dyn.LANES):
+        rows[q] = j0 + q // 2 if q // 2 < n_live else j0
     for k in range(n_total):
         for q in range(_TWINS):
             j = j0 + q if q < n_live else j0
             if k == 0 or per_period:
                 dyn.set_lane_coefs_nb(w, 2 * q, coefs[j, k if per_period else 0])
                 dyn.set_lane_coefs_nb(w, 2 * q + 1, coefs[j, k if per_period else 0])
-            dyn.set_lane_period_nb(w, 2 * q, omegas[j, k], n_steps)
-            dyn.set_lane_period_nb(w, 2 * q + 1, omegas[j, k], n_steps)
             if k == n_transient:
                 dyn.get_lane_state_nb(w, 2 * q, x)
                 for i in range(NSTATE):
                     y[i] = x[i] + e
                 dyn.set_lane_state_nb(w, 2 * q + 1, y)
-        dyn.block_period_nb(w, tab, n_steps)
+        dyn.lanes_period_nb(w, tab, n_steps, omegas, rows, k)
         if k >= n_transient:
             since += 1
         renorm = k >= n_transient and (since == renorm_every or k == n_total - 1)
@@ -95,7 +96,7 @@ def _benettin_block(X0, omegas, coefs, tab, n_steps, n_transient, d0, renorm_eve
                 points[j, n_rec - (n_total - k)] = x
             if k < n_transient:
                 continue
-            tau[q] += 2.0 * math.pi / omegas[j, k]
+            tau[q] += dyn.period_duration_nb(omegas[j, k], n_steps)
             if not renorm:
                 continue
             dyn.get_lane_state_nb(w, 2 * q + 1, y)
@@ -221,7 +222,7 @@ def _check_common(steps_per_period, d0, renorm_every):
 
 
 def _tau_grid(omegas: np.ndarray, n_transient: int, renorm_every: int, m: int) -> np.ndarray:
-    dt = 2.0 * np.pi / omegas[n_transient:]
+    dt = period_durations(omegas[n_transient:])
     cum = np.cumsum(dt)
     idx = np.minimum(np.arange(1, m + 1) * renorm_every, cum.shape[0]) - 1
     return cum[idx]
@@ -239,6 +240,8 @@ def lyapunov(
     d0: float = DEFAULT_D0,
     renorm_every: int = 1,
     u0=None,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> LyapunovResult:
     """Largest Lyapunov exponent at mesh frequency ω (Benettin, shared noise).
 
@@ -260,6 +263,9 @@ def lyapunov(
         d0: Initial and renormalised separation. Default 1e-8.
         renorm_every: Periods between renormalisations. Default 1.
         u0: Initial state (14,), at θ = 0; ``None`` is the MODEL.md zero state.
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou"
+            (:mod:`gear_env.noise`).
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         A :class:`LyapunovResult`.
@@ -280,8 +286,10 @@ def lyapunov(
     n_periods = v.integer_at_least("n_periods", n_periods, 1)
     steps_per_period, d0, renorm_every = _check_common(steps_per_period, d0, renorm_every)
     x = _state("u0", u0)
+    noise, noise_tau = check_noise(noise, noise_tau)
     rng = np.random.default_rng(seed)
-    omegas = mesh_frequencies(omega, variance, transient + n_periods, rng)
+    omegas = mesh_frequencies(omega, variance, transient + n_periods, rng, noise=noise,
+                              noise_tau=noise_tau, steps_per_period=steps_per_period)
     coefs = params.pack()[None, :]
     tab = dyn.mesh_tables(params, steps_per_period)
     points = np.empty((n_periods, NSTATE))
@@ -386,6 +394,8 @@ def lyapunov_sweep(
     renorm_every: int = 1,
     u0=None,
     record: int = 0,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Largest Lyapunov exponent at many ω at once, in parallel (numba prange).
 
@@ -408,6 +418,8 @@ def lyapunov_sweep(
         renorm_every: Periods between renormalisations. Default 1.
         u0: Initial state (14,) for every point; ``None`` is zero.
         record: How many final Poincaré points of each reference trajectory to return.
+        noise: Noise model, "iid-period" (default), "iid-step" or "ou".
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
 
     Returns:
         ``(exponents (W,), points (W, record, 14))``.
@@ -424,10 +436,12 @@ def lyapunov_sweep(
     steps_per_period, d0, renorm_every = _check_common(steps_per_period, d0, renorm_every)
     record = min(v.integer_at_least("record", record, 0), n_periods)
     x0 = _state("u0", u0)
+    noise, noise_tau = check_noise(noise, noise_tau)
     n = transient + n_periods
-    om = np.empty((grid.shape[0], n))
+    om = np.empty((grid.shape[0], n) + ((steps_per_period,) if noise == "iid-step" else ()))
     for i, w in enumerate(grid):
-        om[i] = mesh_frequencies(float(w), variance, n, np.random.default_rng(seed))
+        om[i] = mesh_frequencies(float(w), variance, n, np.random.default_rng(seed), noise=noise,
+                                 noise_tau=noise_tau, steps_per_period=steps_per_period)
     X = np.repeat(x0[None, :], grid.shape[0], axis=0)
     coef = np.repeat(params.pack()[None, :], grid.shape[0], axis=0)
     tab = dyn.mesh_tables(params, steps_per_period)
