@@ -29,7 +29,7 @@ from gear_env.analysis.indicators import (
     DEFAULT_MAX_PERIOD,
     period_ratios_nb,
 )
-from gear_env.noise import MIN_FREQUENCY_FRACTION
+from gear_env.noise import MIN_FREQUENCY_FRACTION, NOISE_MODELS, check_noise, ou_next_nb
 from gear_env.params import STIFFNESS_MODES, ModelParams
 
 CONTROL_MODES = ("frequency", "damping", "both")
@@ -168,6 +168,8 @@ class EnvConfig:
     run_up: tuple[float, float] = (0.5, 1.6)
     run_up_steps: int = 256
     dispersion_window: int = 32
+    noise: str = "iid-period"  # gear_env.noise.NOISE_MODELS
+    noise_tau: float | None = None  # correlation time of noise="ou", mesh periods
 
     @classmethod
     def build(cls, **kw: Any) -> EnvConfig:
@@ -198,6 +200,7 @@ class EnvConfig:
             _omega_in_range("omega0", omega0, n_steps)
         _omega_in_range("run_up[0]", run_up[0], n_steps)
         _omega_in_range("run_up[1]", run_up[1], n_steps)
+        noise, noise_tau = check_noise(kw.get("noise", "iid-period"), kw.get("noise_tau"))
         cfg = cls(
             control=control,
             omega0=omega0,
@@ -215,6 +218,8 @@ class EnvConfig:
             run_up=run_up,
             run_up_steps=v.integer_at_least("run_up_steps", kw["run_up_steps"], 1),
             dispersion_window=v.integer_at_least("dispersion_window", kw["dispersion_window"], 2),
+            noise=noise,
+            noise_tau=noise_tau,
         )
         return cfg
 
@@ -227,6 +232,20 @@ class EnvConfig:
     def mode(self) -> int:
         """Control mode as the integer the njit helpers read (0, 1, 2)."""
         return CONTROL_MODES.index(self.control)
+
+    @property
+    def noise_args(self) -> tuple[int, float, float, int]:
+        """``(mode, ρ, q, M)`` of the noise model for the njit core (see `_noise`).
+
+        mode: index in ``NOISE_MODELS``; ρ = exp(−1/τ) and q = sqrt(1 − ρ²) of "ou"
+        (written as gear_env.noise writes them, so a = sd·q has the same bits); M: Ω's
+        per period held in ``EnvState.omegas_step`` (N for "iid-step", else 0).
+        """
+        mode = NOISE_MODELS.index(self.noise)
+        if mode == 2:
+            tau = float(self.noise_tau)
+            return mode, math.exp(-1.0 / tau), math.sqrt(-math.expm1(-2.0 / tau)), 0
+        return mode, 0.0, 0.0, self.steps_per_period if mode == 1 else 0
 
     @property
     def obs_dim(self) -> int:
@@ -352,14 +371,19 @@ def sample_episode(
     return float(spec), variance
 
 
-def noise_block(rng: np.random.Generator, sd: float) -> np.ndarray:
-    """The next NOISE_BLOCK normals N(0, sd²) of the env's stream, drawn as noise.py does.
+def noise_block(rng: np.random.Generator, sd: float, noise_mode: int = 0,
+                size: int = NOISE_BLOCK) -> np.ndarray:
+    """The next ``size`` normals of the env's stream, drawn as noise.py does.
 
+    N(0, sd²) for the i.i.d. models, standard normals for "ou" (``noise_mode`` 2).
     Normals of a ``Generator`` form one sequence whatever the block sizes, so reading
     ahead in blocks and skipping the draws below the floor in order (``_pre``) gives
-    exactly the Δω of ``draw_delta_omega(rng, ω, variance, n)`` called step by step.
+    exactly the Δω of ``draw_delta_omega(rng, ω, variance, n, noise=...)`` called step
+    by step (for "ou" with ``state`` = the previous step's last Δω).
     """
-    return rng.normal(0.0, sd, size=NOISE_BLOCK)
+    if noise_mode == 2:
+        return rng.standard_normal(size)
+    return rng.normal(0.0, sd, size=size)
 
 
 # ----------------------------------------------------------------------------------
@@ -368,16 +392,18 @@ def noise_block(rng: np.random.Generator, sd: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def _pre(a_in, a, mode, omega0, max_det, max_damp, sd, z, pos, delta, omegas, coef, c_dxi):
+def _pre(a_in, a, mode, omega0, max_det, max_damp, sd, z, pos, delta, omegas, coef, c_dxi,
+         noise_mode, rho, q_ou, prev, om_steps):
     """Action → clipped action, Ω_k of the step's periods and Δξ (in place).
 
-    Returns ``(status, pos, effort, omega_cmd, dxi)``; status 0 is ok, 1 a non-finite
-    action, 2 an exhausted noise block (nothing consumed: refill and call again).
+    Returns ``(status, pos, effort, omega_cmd, dxi, prev)``; status 0 is ok, 1 a
+    non-finite action, 2 an exhausted noise block (nothing consumed: refill and call
+    again). The noise models other than "iid-period" are `_noise`.
     """
     n_act = a_in.shape[0]
     for i in range(n_act):
         if not np.isfinite(a_in[i]):
-            return 1, pos, 0.0, 0.0, 0.0
+            return 1, pos, 0.0, 0.0, 0.0, prev
     for i in range(n_act):
         x = a_in[i]
         a[i] = -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
@@ -393,6 +419,13 @@ def _pre(a_in, a, mode, omega0, max_det, max_damp, sd, z, pos, delta, omegas, co
         effort += u * u
     effort /= n_act
     n = omegas.shape[0]
+    if noise_mode != 0:
+        st, pos, prev = _noise(noise_mode, sd, z, pos, prev, rho, q_ou, omega_cmd, delta,
+                               omegas, om_steps)
+        if st != 0:
+            return st, pos, effort, omega_cmd, dxi, prev
+        coef[c_dxi] = dxi
+        return 0, pos, effort, omega_cmd, dxi, prev
     if sd > 0.0:
         # noise.py: Δω ~ N(0, sd²), a draw with Ω < 0.05 ω is skipped for the next one.
         floor = (MIN_FREQUENCY_FRACTION - 1.0) * omega_cmd
@@ -401,7 +434,7 @@ def _pre(a_in, a, mode, omega0, max_det, max_damp, sd, z, pos, delta, omegas, co
         k = 0
         while k < n:
             if p >= m:
-                return 2, pos, effort, omega_cmd, dxi
+                return 2, pos, effort, omega_cmd, dxi, prev
             d = z[p]
             p += 1
             if d >= floor:
@@ -414,7 +447,62 @@ def _pre(a_in, a, mode, omega0, max_det, max_damp, sd, z, pos, delta, omegas, co
     for k in range(n):
         omegas[k] = omega_cmd + delta[k]
     coef[c_dxi] = dxi
-    return 0, pos, effort, omega_cmd, dxi
+    return 0, pos, effort, omega_cmd, dxi, prev
+
+
+@njit(cache=True)
+def _noise(noise_mode, sd, z, pos, prev, rho, q_ou, omega_cmd, delta, omegas, om_steps):
+    """The Δω of the step's periods under noise="iid-step" (1) or "ou" (2), in place.
+
+    Returns ``(status, pos, prev)`` (status 2: block used up, nothing consumed).
+    "iid-step": the P × N step Δω's in order, each the next N(0, sd²) draw of ``z`` at
+    or above the floor (as noise.py's ``draw_delta_omega(..., noise="iid-step")``) into
+    ``om_steps`` (P, N) as Ω = ω_cmd + Δω; ``omegas[k]`` is period k's effective
+    frequency 2π / duration = N / Σ_s 1/Ω_s, ``delta[k]`` = that − ω_cmd. "ou": per
+    period ``noise.ou_next_nb`` on the standard normals ``z`` (ρ, a = sd·q), ``prev``
+    the previous period's Δω (NaN: stationary start).
+    """
+    n = omegas.shape[0]
+    floor = (MIN_FREQUENCY_FRACTION - 1.0) * omega_cmd
+    if sd == 0.0:
+        for k in range(n):
+            delta[k] = 0.0
+            omegas[k] = omega_cmd
+            for j in range(om_steps.shape[1]):
+                om_steps[k, j] = omega_cmd
+        return 0, pos, prev
+    p = pos
+    if noise_mode == 1:
+        m = z.shape[0]
+        n_sub = om_steps.shape[1]
+        for k in range(n):
+            for j in range(n_sub):
+                while True:
+                    if p >= m:
+                        return 2, pos, prev
+                    d = z[p]
+                    p += 1
+                    if d >= floor:
+                        break
+                om_steps[k, j] = omega_cmd + d
+        for k in range(n):
+            inv = 0.0
+            for j in range(n_sub):
+                inv += 1.0 / om_steps[k, j]
+            omegas[k] = n_sub / inv
+            delta[k] = omegas[k] - omega_cmd
+        return 0, p, prev
+    a = sd * q_ou
+    pr = prev
+    for k in range(n):
+        d, p = ou_next_nb(z, p, pr, rho, a, sd, floor)
+        if math.isnan(d):
+            return 2, pos, prev
+        delta[k] = d
+        pr = d
+    for k in range(n):
+        omegas[k] = omega_cmd + delta[k]
+    return 0, p, pr
 
 
 @njit(cache=True)
@@ -539,7 +627,7 @@ N_KPI = 6
 
 
 @njit(cache=True)
-def _kpi_periods(x, omegas, c, tab, n_steps, out, kpi):
+def _kpi_periods(x, omegas, om_steps, c, tab, n_steps, out, kpi):
     """`dyn.advance_nb` with a KPI accumulator at every RK4 step (same steps, same bits).
 
     The kernel's per-step building block ``_rk4_steps`` is called one step at a time
@@ -553,10 +641,11 @@ def _kpi_periods(x, omegas, c, tab, n_steps, out, kpi):
     b = c[dyn.C_B]
     k71 = c[dyn.C_K1 + 6]
     xi71 = c[dyn.C_XI1 + 6] + c[dyn.C_DXI]
+    per_step = om_steps.shape[1] > 0  # noise="iid-step": Ω (and h) of each RK4 step
     for k in range(omegas.shape[0]):
-        om = omegas[k]
-        h = dyn.TWO_PI / (om * n_steps)
         for s in range(n_steps):
+            om = om_steps[k, s] if per_step else omegas[k]
+            h = dyn.TWO_PI / (om * n_steps)
             dyn._rk4_steps(x, c, tab, om, n_steps, s, s + 1)
             q = x[12]
             if q > b:
@@ -578,11 +667,20 @@ def _kpi_periods(x, omegas, c, tab, n_steps, out, kpi):
 
 
 @njit(cache=True)
+def _advance_env(x, omegas, om_steps, c, tab, n_steps, out):
+    # The kernel over the step's periods: per-period Ω, or (iid-step) Ω per RK4 step.
+    if om_steps.shape[1] > 0:
+        dyn._advance_steps(x, om_steps, c, tab, n_steps, out, 0)
+    else:
+        dyn.advance_nb(x, omegas, c, tab, n_steps, out, 0)
+
+
+@njit(cache=True)
 def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta,
               omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts, win, obs,
               omega0_n, k_hist, n_win, d_out, period_out, div_out, effort_weight, t, limit,
               rewards, terminated, truncated, ratios, reward_mode, lyap_weight, y, ypts,
-              rate_out, kpi_on, kpi):
+              rate_out, kpi_on, kpi, noise_mode, rho, q_ou, prev, om_steps):
     """THE env step of sub-env ``i``: every array is a batch, row ``i`` is written only.
 
     Action → Ω_k and Δξ (`_pre`, if ``do_pre``; status 2 = noise block exhausted, then
@@ -593,21 +691,23 @@ def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, 
     The step counter ``t[i]`` counts the steps that advanced.
     """
     if do_pre:
-        st, pos, eff, _, dx = _pre(a_in[i], a[i], mode, omega0[i], max_det, max_damp, sd[i],
-                                   z[i, : zlen[i]], zpos[i], delta[i], omegas[i], coef[i],
-                                   dyn.C_DXI)
+        st, pos, eff, _, dx, pv = _pre(a_in[i], a[i], mode, omega0[i], max_det, max_damp,
+                                       sd[i], z[i, : zlen[i]], zpos[i], delta[i], omegas[i],
+                                       coef[i], dyn.C_DXI, noise_mode, rho, q_ou, prev[i],
+                                       om_steps[i])
         status[i] = st
         if st != 0:
             return
         zpos[i] = pos
+        prev[i] = pv
         effort[i] = eff
         dxi[i] = dx
     t[i] += 1
     tab = tabs[tab_index[i]]
     if kpi_on:
-        _kpi_periods(x[i], omegas[i], coef[i], tab, n_steps, pts[i], kpi[i])
+        _kpi_periods(x[i], omegas[i], om_steps[i], coef[i], tab, n_steps, pts[i], kpi[i])
     else:
-        dyn.advance_nb(x[i], omegas[i], coef[i], tab, n_steps, pts[i], 0)
+        _advance_env(x[i], omegas[i], om_steps[i], coef[i], tab, n_steps, pts[i])
     d, p, dv = _post(pts[i], win[i], obs[i], a[i], omega0_n[i], k_hist, n_win, MAX_PERIOD,
                      FLOOR, HINT_TOL, OBS_CENTER[0], OBS_CENTER[1], OBS_SCALE[0],
                      OBS_SCALE[1], ratios[i])
@@ -618,7 +718,7 @@ def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, 
     if reward_mode == 1:
         # agents.rewards.LyapunovReward's shaping, on a twin y = x + d0 e carried in the
         # state: the local rate log(|y - x| / d0) over the step, then renormalised.
-        dyn.advance_nb(y[i], omegas[i], coef[i], tab, n_steps, ypts[i], 0)
+        _advance_env(y[i], omegas[i], om_steps[i], coef[i], tab, n_steps, ypts[i])
         s2 = 0.0
         for j in range(dyn.N_STATE):
             s2 += (y[i, j] - x[i, j]) ** 2
@@ -649,7 +749,7 @@ def step_serial(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zl
                 delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts,
                 win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out, effort_weight,
                 t, limit, rewards, terminated, truncated, ratios, reward_mode, lyap_weight, y,
-                ypts, rate_out, kpi_on, kpi):
+                ypts, rate_out, kpi_on, kpi, noise_mode, rho, q_ou, prev, om_steps):
     """`_step_env` over the sub-envs ``run``, one after another (the single env).
 
     Returns:
@@ -663,7 +763,8 @@ def step_serial(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zl
                       delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps,
                       pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
                       effort_weight, t, limit, rewards, terminated, truncated, ratios,
-                      reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi)
+                      reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi, noise_mode,
+                      rho, q_ou, prev, om_steps)
     return _count_status(run, do_pre, status)
 
 
@@ -686,7 +787,8 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
                   delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts,
                   win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
                   effort_weight, t, limit, rewards, terminated, truncated, ratios,
-                  reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi):
+                  reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi, noise_mode, rho,
+                  q_ou, prev, om_steps):
     """`_step_env` over the sub-envs ``run`` in one parallel region (the vector env).
 
     Every write goes to row ``i``, so the threads share nothing and each sub-env's
@@ -698,15 +800,20 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
                       delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps,
                       pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
                       effort_weight, t, limit, rewards, terminated, truncated, ratios,
-                      reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi)
+                      reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi, noise_mode,
+                      rho, q_ou, prev, om_steps)
     return _count_status(run, do_pre, status)
 
 
 @njit(cache=True, parallel=True)
-def warmup_batch(xs, omegas, coefs, tabs, tab_index, n_steps, out):
-    """``dyn.advance_batch`` with a per-episode mesh table ``tabs[tab_index[j]]``."""
+def warmup_batch(xs, omegas, coefs, tabs, tab_index, n_steps, out, om_steps):
+    """``dyn.advance_batch`` with a per-episode mesh table ``tabs[tab_index[j]]``.
+
+    ``om_steps`` (m, W, N) are the step Ω's of noise="iid-step", else (m, W, 0).
+    """
     for j in prange(xs.shape[0]):
-        dyn.advance_nb(xs[j], omegas[j], coefs[j], tabs[tab_index[j]], n_steps, out[j], 0)
+        _advance_env(xs[j], omegas[j], om_steps[j], coefs[j], tabs[tab_index[j]], n_steps,
+                     out[j])
 
 
 @dataclass
@@ -739,8 +846,12 @@ class EnvState:
         kpi: (n, N_KPI) the physical-KPI sums of the episode's controlled periods
             (filled only while ``env.record_kpis`` is on; see `_kpi_periods`).
         d, period, diverged, effort, dxi, rate: (n,) results of the last step.
-        omegas, delta: (n, P) Ω_k and Δω_k of the last step's periods.
+        omegas, delta: (n, P) Ω_k and Δω_k of the last step's periods (noise="iid-step":
+            each period's effective Ω = 2π / its duration).
         started: (n,) bool, whether each env has been reset.
+        prev: (n,) the last Δω of noise="ou" (NaN before the first: stationary start).
+        omegas_step: (n, P, M) Ω of every RK4 step of the last step's periods under
+            noise="iid-step" (M = N); M = 0 for the other models.
     """
 
     x: np.ndarray
@@ -770,6 +881,8 @@ class EnvState:
     omegas: np.ndarray
     delta: np.ndarray
     started: np.ndarray
+    prev: np.ndarray
+    omegas_step: np.ndarray
 
     @classmethod
     def empty(cls, cfg: EnvConfig, n: int, coef: np.ndarray) -> EnvState:
@@ -787,7 +900,8 @@ class EnvState:
             kpi=np.zeros((n, N_KPI)), d=np.zeros(n), period=np.zeros(n, dtype=np.int64),
             diverged=np.zeros(n, dtype=np.bool_), effort=np.zeros(n), dxi=np.zeros(n),
             rate=np.zeros(n), omegas=np.ones((n, p)), delta=np.zeros((n, p)),
-            started=np.zeros(n, dtype=np.bool_),
+            started=np.zeros(n, dtype=np.bool_), prev=np.full(n, np.nan),
+            omegas_step=np.ones((n, p, cfg.noise_args[3])),
         )
 
     @property
@@ -856,7 +970,8 @@ class Core:
     def refill(self, i: int) -> None:
         """Append a block of normals to env i's Δω stream (compacting its row)."""
         s = self.state
-        block = noise_block(s.rng[i], s.sd[i])
+        mode, _, _, n_sub = self.cfg.noise_args
+        block = noise_block(s.rng[i], s.sd[i], mode, NOISE_BLOCK * max(n_sub, 1))
         rest = s.z[i, s.zpos[i] : s.zlen[i]].copy()
         need = rest.shape[0] + block.shape[0]
         if need > s.z.shape[1]:
@@ -868,17 +983,21 @@ class Core:
         s.zlen[i] = need
         s.zpos[i] = 0
 
-    def draw(self, i: int, a_in: np.ndarray, delta: np.ndarray, omegas: np.ndarray) -> None:
+    def draw(self, i: int, a_in: np.ndarray, delta: np.ndarray, omegas: np.ndarray,
+             om_steps: np.ndarray | None = None) -> None:
         """`_pre` for env i (refilling its stream as needed); raises on a bad action."""
         s, cfg = self.state, self.cfg
+        mode, rho, q_ou, _ = cfg.noise_args
+        om_steps = s.omegas_step[i] if om_steps is None else om_steps
         while True:
-            status, pos, effort, _, dxi = _pre(
+            status, pos, effort, _, dxi, prev = _pre(
                 a_in, s.a[i], cfg.mode, s.omega0[i], cfg.max_detuning, cfg.max_damping,
                 s.sd[i], s.z[i, : s.zlen[i]], int(s.zpos[i]), delta, omegas, s.coef[i],
-                dyn.C_DXI,
+                dyn.C_DXI, mode, rho, q_ou, s.prev[i], om_steps,
             )
             if status == 0:
                 s.zpos[i] = pos
+                s.prev[i] = prev
                 s.effort[i] = effort
                 s.dxi[i] = dxi
                 return
@@ -898,6 +1017,7 @@ class Core:
         m = idx.shape[0]
         omegas = np.empty((m, w))
         delta = np.empty((m, w))
+        om_steps = np.empty((m, w, cfg.noise_args[3]))
         for j, i in enumerate(idx):
             rng = rngs[j]
             s.rng[i] = rng
@@ -910,6 +1030,7 @@ class Core:
             s.omega0_n[i] = omega0_obs(s.omega0[i])
             s.zlen[i] = 0
             s.zpos[i] = 0
+            s.prev[i] = np.nan
             if s.sd[i] > 0.0:
                 self.refill(i)
             s.coef[i] = self.coef
@@ -919,7 +1040,7 @@ class Core:
             s.kpi[i] = 0.0
             s.rate[i] = 0.0
             s.a[i] = cfg.neutral_action()
-            self.draw(i, s.a[i].copy(), delta[j], omegas[j])
+            self.draw(i, s.a[i].copy(), delta[j], omegas[j], om_steps[j])
             s.effort[i] = 0.0
             s.dxi[i] = 0.0
             s.started[i] = True
@@ -927,7 +1048,7 @@ class Core:
         pts = np.empty((m, w, dyn.N_STATE))
         coefs = np.ascontiguousarray(s.coef[idx])
         warmup_batch(xs, omegas, coefs, self.tables, np.ascontiguousarray(s.tab_index[idx]),
-                     cfg.steps_per_period, pts)
+                     cfg.steps_per_period, pts, om_steps)
         s.x[idx] = xs
         s.y[idx] = xs + LYAP_D0 * LYAP_DIR
         p = cfg.periods_per_step
@@ -941,6 +1062,7 @@ class Core:
             # warmup_periods >= periods_per_step: the last step's worth of periods
             s.omegas[i] = omegas[j, w - p :]
             s.delta[i] = delta[j, w - p :]
+            s.omegas_step[i] = om_steps[j, w - p :]
         return pts, omegas, delta
 
     # ------------------------------------------------------------------ step
@@ -955,7 +1077,8 @@ class Core:
            cfg.steps_per_period, self.pts, s.win, s.obs, s.omega0_n, cfg.history,
            cfg.dispersion_window, s.d, s.period, s.diverged, cfg.effort_weight, s.t,
            self.limit, rewards, terminated, truncated, self.ratios, self.reward_mode,
-           self.lyapunov_weight, s.y, self.ypts, s.rate, self.record_kpis, s.kpi)
+           self.lyapunov_weight, s.y, self.ypts, s.rate, self.record_kpis, s.kpi,
+           *cfg.noise_args[:3], s.prev, s.omegas_step)
 
     def step(self, active: np.ndarray, rewards, terminated, truncated) -> None:
         """Step the envs ``active`` with the actions in ``self.a_in``.
@@ -985,7 +1108,7 @@ class Core:
             refill = active & (self.status == 2)
             for i in np.flatnonzero(refill):
                 self.refill(i)
-                self.draw(i, self.a_in[i], s.delta[i], s.omegas[i])
+                self.draw(i, self.a_in[i], s.delta[i], s.omegas[i], s.omegas_step[i])
             self.run(refill, False, rewards, terminated, truncated)
 
     def kpis(self, i: int = 0) -> dict[str, float]:

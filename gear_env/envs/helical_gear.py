@@ -157,6 +157,14 @@ class HelicalGearEnv(gym.Env):
       ``run_up[0]`` to ``run_up[1]`` (default 0.5 → 1.6, the paper's sweep; a
       decreasing pair is a coast-down) over ``run_up_steps`` (256) steps and stays
       there; the warm-up runs at ``run_up[0]`` and ``omega0`` is not used.
+    - ``noise``: how Δω enters Ω = ω_cmd + Δω (``gear_env.noise``): "iid-period"
+      (default, the paper's: one N(0, variance) draw per mesh period), "iid-step" (one
+      draw per RK4 step; ``info["mesh_frequencies"]`` then holds each period's effective
+      Ω = 2π / its duration and ``get_state().omegas_step`` the step Ω's) or "ou" (an
+      Ornstein–Uhlenbeck fluctuation of stationary variance ``variance`` and correlation
+      time ``noise_tau`` mesh periods, started stationary at reset and carried across
+      steps). ``noise_tau`` (None) is required by "ou" and refused otherwise. Each equals
+      ``gear_env.noise.draw_delta_omega(np_random, ...)`` with the same ``noise=``.
     - ``reward``: "dispersion" (default) or "lyapunov" (privileged, see Rewards);
       ``lyapunov_weight`` (1).
     - ``render_mode``: None, "rgb_array" or "human".
@@ -182,7 +190,9 @@ class HelicalGearEnv(gym.Env):
       ``reward=`` option, get/set_state and the KPIs were added; out-of-range operating
       values, ``warmup_periods < periods_per_step`` and stepping before ``reset``
       (``gymnasium.error.ResetNeeded``) are now refused. A client that read
-      ``info["regime_hint"]`` must read ``info["period"]``.
+      ``info["regime_hint"]`` must read ``info["period"]``. The ``noise=`` /
+      ``noise_tau=`` options (default "iid-period", the previous behaviour) were added;
+      ``EnvState`` gained ``prev`` and ``omegas_step``.
 
     ## Example
 
@@ -218,6 +228,8 @@ class HelicalGearEnv(gym.Env):
         run_up: tuple[float, float] = (0.5, 1.6),
         run_up_steps: int = 256,
         dispersion_window: int = 32,
+        noise: str = "iid-period",
+        noise_tau: float | None = None,
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         render_mode: str | None = None,
@@ -228,7 +240,7 @@ class HelicalGearEnv(gym.Env):
             periods_per_step=periods_per_step, steps_per_period=steps_per_period,
             history=history, warmup_periods=warmup_periods, effort_weight=effort_weight,
             scenario=scenario, run_up=run_up, run_up_steps=run_up_steps,
-            dispersion_window=dispersion_window,
+            dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
         )
         reward = v.choice("reward", reward, cm.REWARDS)
         lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)

@@ -91,6 +91,8 @@ class HelicalGearVectorEnv(VectorEnv):
         run_up: tuple[float, float] = (0.5, 1.6),
         run_up_steps: int = 256,
         dispersion_window: int = 32,
+        noise: str = "iid-period",
+        noise_tau: float | None = None,
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         max_episode_steps: int | None = 256,
@@ -103,7 +105,7 @@ class HelicalGearVectorEnv(VectorEnv):
             periods_per_step=periods_per_step, steps_per_period=steps_per_period,
             history=history, warmup_periods=warmup_periods, effort_weight=effort_weight,
             scenario=scenario, run_up=run_up, run_up_steps=run_up_steps,
-            dispersion_window=dispersion_window,
+            dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
         )
         n = v.integer_at_least("num_envs", num_envs, 1)
         if max_episode_steps is not None:
