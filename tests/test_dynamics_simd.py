@@ -176,3 +176,57 @@ def test_lyapunov_twins_in_lanes_match_a_scalar_benettin_run():
             s += math.log(d / d0)
             y = x + (y - x) * (d0 / d)
         assert got == s / tau
+
+
+@pytest.mark.parametrize("batch", [1, 3, 6])
+def test_per_step_frequencies_in_the_simd_block_equal_the_scalar_per_step_loop(batch):
+    # noise="iid-step": (B, P, N) Ω's go through the SIMD block with the lanes' step
+    # constants set before every step; each row equals period_map's scalar per-step loop.
+    rng = np.random.default_rng(batch)
+    x0, _, cs, tab = _mixed_batch(batch, 1, seed=batch)
+    cs[:, dyn.C_LINCOUPLE] = rng.integers(0, 2, batch)  # both coupling readings per lane
+    om = np.stack([mesh_frequencies(w, 0.0522, 9, rng, noise="iid-step", steps_per_period=N)
+                   for w in rng.uniform(0.5, 1.5, batch)])
+    got = dyn.period_map_batch(x0, om, cs, tab, N)
+    for j in range(batch):
+        x = x0[j].copy()
+        out = np.empty((9, dyn.N_STATE))
+        dyn._advance_steps(x, om[j], np.ascontiguousarray(cs[j]), tab, N, out, 0)
+        assert np.array_equal(got[j], out)
+    # a constant row per period is the per-period map, bit for bit
+    flat = np.repeat(om[:, :, :1], N, axis=2)
+    assert np.array_equal(dyn.period_map_batch(x0, flat, cs, tab, N),
+                          dyn.period_map_batch(x0, np.ascontiguousarray(om[:, :, 0]), cs, tab, N))
+
+
+def test_lyapunov_iid_step_on_the_lanes_equals_the_scalar_per_step_benettin():
+    # The Lyapunov twins with per-step Ω (lanes_period_nb's per-step form) against the
+    # scalar per-step loop written out here: the same exponent to the last bit.
+    from gear_env.analysis.lyapunov import lyapunov_sweep
+
+    p, transient, periods, d0 = ModelParams(), 4, 10, 1e-8
+    grid = [0.7, 1.2, 1.5]
+    lam, _ = lyapunov_sweep(p, grid, variance=0.00522, seed=3, transient=transient,
+                            n_periods=periods, steps_per_period=N, d0=d0, noise="iid-step")
+    tab, c = dyn.mesh_tables(p, N), p.pack()
+    e = d0 / np.sqrt(dyn.N_STATE)
+    for w, got in zip(grid, lam, strict=True):
+        om = mesh_frequencies(w, 0.00522, transient + periods, np.random.default_rng(3),
+                              noise="iid-step", steps_per_period=N)
+        x, one = np.zeros(dyn.N_STATE), np.empty((1, dyn.N_STATE))
+        dyn._advance_steps(x, om[:transient], c, tab, N, np.empty((transient, dyn.N_STATE)), 0)
+        y, s, tau = x + e, 0.0, 0.0
+        for k in range(transient, transient + periods):
+            dyn._advance_steps(x, om[k : k + 1], c, tab, N, one, 0)
+            dyn._advance_steps(y, om[k : k + 1], c, tab, N, one, 0)
+            dur = 0.0  # the period's duration, summed step by step, then added to τ
+            for st in range(N):
+                dur += 2.0 * math.pi / (om[k, st] * N)
+            tau += dur
+            d2 = 0.0
+            for i in range(dyn.N_STATE):
+                d2 += (y[i] - x[i]) * (y[i] - x[i])
+            d = math.sqrt(d2)
+            s += math.log(d / d0)
+            y = x + (y - x) * (d0 / d)
+        assert got == s / tau

@@ -58,7 +58,8 @@ def oracle_rhs(x, p: ModelParams, lam, big_lam, kappa, theta, omega):
     """dx/dτ of MODEL.md's 14 equations, plus the sum of |terms| of each equation.
 
     Reads the dataclass fields only (not ``pack()``); k_i2 is derived from MODEL.md's
-    rule unless ``p.k2`` is given explicitly.
+    rule unless ``p.k2`` is given explicitly. ``p.coupling == "linear"`` is the paper's
+    printed reading (MODEL.md, "Readings"): k_i2 κ x13 in M_i, the mesh spring keeps f.
     """
     xi1 = list(p.xi1)  # ξ11..ξ71
     xi2 = list(p.xi2)  # ξ12..ξ72
@@ -71,7 +72,8 @@ def oracle_rhs(x, p: ModelParams, lam, big_lam, kappa, theta, omega):
     mu, fat, fm, phi, dxi = p.mu, p.f_at, p.f_m, p.phi, p.delta_xi
     x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14 = (float(v) for v in x)
     f = oracle_backlash(x13, p.b)
-    M = [2.0 * xi2[i] * x14 + k_2[i] * kappa * f for i in range(7)]  # M_1..M_7
+    fc = x13 if p.coupling == "linear" else f  # the bearing-coupling displacement
+    M = [2.0 * xi2[i] * x14 + k_2[i] * kappa * fc for i in range(7)]  # M_1..M_7
 
     def eq(terms):
         return sum(terms), sum(abs(t) for t in terms)
@@ -176,7 +178,7 @@ def _kernel_rhs(x, c, lam, big_lam, kappa, cos_te, omega2):
 # ----------------------------------------------------------------------------------
 
 
-def _random_params(rng, stiffness):
+def _random_params(rng, stiffness, coupling="backlash"):
     xi1 = tuple(rng.uniform(0.001, 0.1, 7))
     xi2 = tuple(rng.uniform(0.001, 0.1, 7))
     k1 = tuple(rng.uniform(0.2, 1.5, 6))
@@ -193,6 +195,7 @@ def _random_params(rng, stiffness):
         b=float(rng.uniform(0.2, 2.0)),
         phi=float(rng.uniform(-math.pi, math.pi)),
         stiffness=stiffness,
+        coupling=coupling,
         delta_xi=float(rng.choice([0.0, rng.uniform(0.0, 0.2)])),
     )
 
@@ -228,10 +231,12 @@ def test_kernel_rhs_matches_oracle(geometry):
     n_cases = 0
     sides_seen = set()
     lam_signs = set()
+    couplings = set()
     worst = 0.0
     for trial in range(240):
         stiffness = "contact-length" if trial % 2 else "constant"
-        p = _random_params(rng, stiffness)
+        coupling = "linear" if trial % 5 == 4 else "backlash"
+        p = _random_params(rng, stiffness, coupling)
         side = ("above", "below", "gap")[trial % 3]
         x = _random_state(rng, p.b, side)
         theta = float(rng.uniform(0.0, 2 * math.pi))
@@ -247,7 +252,8 @@ def test_kernel_rhs_matches_oracle(geometry):
         n_cases += 1
         sides_seen.add(side)
         lam_signs.add(np.sign(lam))
-    assert n_cases >= 200
+        couplings.add(coupling)
+    assert n_cases >= 200 and couplings == {"backlash", "linear"}
     assert sides_seen == {"above", "below", "gap"}
     assert lam_signs >= {-1.0, 1.0}  # both friction directions were exercised
     assert worst <= RTOL
