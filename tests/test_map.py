@@ -125,3 +125,19 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, change, message):
     assert code == 2
     assert err.count("\n") == 1 and message in err, err
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_noise_model_reaches_every_cell():
+    # noise="ou" goes through the jobs to classify_sweep: the cells equal a direct
+    # classify_sweep with the same noise, and differ from the i.i.d. default.
+    from gear_env.analysis.regime import classify_sweep
+
+    grid = [0.8, 1.1]
+    kw = dict(transient=20, n_periods=64, steps_per_period=32)
+    cmap = chaos_map(None, grid, "variance", [0.0522], seed=3, workers=1, noise="ou",
+                     noise_tau=10.0, **kw)
+    ref = classify_sweep(None, grid, variance=0.0522, seed=3, noise="ou", noise_tau=10.0, **kw)
+    assert np.array_equal(cmap.lyapunov[0, :, 0], [r.lyapunov for r in ref])
+    assert cmap.options["noise"] == "ou" and cmap.options["noise_tau"] == 10.0
+    iid = chaos_map(None, grid, "variance", [0.0522], seed=3, workers=1, **kw)
+    assert "noise" not in iid.options and not np.array_equal(iid.lyapunov, cmap.lyapunov)

@@ -37,6 +37,7 @@ import numpy as np
 from gear_env import _validate as v
 from gear_env._validate import DivergenceError
 from gear_env.analysis import regime as _regime
+from gear_env.noise import check_noise
 from gear_env.params import ModelParams
 
 #: The paper's three noise variances of Δω (MODEL.md), marked on variance maps.
@@ -60,7 +61,8 @@ class ChaosMap:
         regime: (M, N, K) int8: 0 periodic, 1 quasi-periodic, 2 chaotic, −1 diverged.
         dispersion: (M, N, K) dispersion of the last 32 (x13, x14) points (NaN where diverged).
         diverged: (M, N, K) bool.
-        options: The integration options (transient, n_periods, steps_per_period).
+        options: The integration options (transient, n_periods, steps_per_period; noise
+            and noise_tau unless the default "iid-period").
     """
 
     omega: np.ndarray
@@ -139,7 +141,8 @@ def _cell_params(base: ModelParams, param: str, value: float) -> tuple[ModelPara
 
 
 def map_chunk(*, params: ModelParams, omegas: list[float], variance: float, seed: int,
-              transient: int, n_periods: int, steps_per_period: int) -> dict[str, np.ndarray]:
+              transient: int, n_periods: int, steps_per_period: int, noise: str = "iid-period",
+              noise_tau: float | None = None) -> dict[str, np.ndarray]:
     """One job: classify every ω of ``omegas`` at one parameter value and one seed.
 
     A chunk whose integration diverges (``DivergenceError``) is redone ω by ω so that
@@ -149,7 +152,7 @@ def map_chunk(*, params: ModelParams, omegas: list[float], variance: float, seed
         ``{"lyapunov", "regime", "dispersion", "diverged"}``, each of length ``len(omegas)``.
     """
     kw = dict(variance=variance, seed=seed, transient=transient, n_periods=n_periods,
-              steps_per_period=steps_per_period)
+              steps_per_period=steps_per_period, noise=noise, noise_tau=noise_tau)
     n = len(omegas)
     lam = np.full(n, np.nan)
     reg = np.full(n, DIVERGED_CODE, dtype=np.int8)
@@ -188,6 +191,8 @@ def chaos_map(
     seeds: int = 1,
     seed: int = 0,
     variance: float = 0.0,
+    noise: str = "iid-period",
+    noise_tau: float | None = None,
     transient: int = 500,
     n_periods: int = 1000,
     steps_per_period: int = 256,
@@ -208,6 +213,9 @@ def chaos_map(
         seeds: K noise seeds per cell, ``seed .. seed + K − 1``. Default 1.
         seed: First noise seed. Default 0.
         variance: Var(Δω) of every cell when ``param`` is not "variance". Default 0.
+        noise: Noise model of Δω, "iid-period" (default), "iid-step" or "ou"
+            (:mod:`gear_env.noise`).
+        noise_tau: Correlation time of "ou" in mesh periods; None otherwise.
         transient: Discarded mesh periods. Default 500.
         n_periods: Averaging mesh periods (≥ 64). Default 1000.
         steps_per_period: RK4 steps per period. Default 256.
@@ -248,7 +256,10 @@ def chaos_map(
     chunk = v.integer_at_least("chunk", chunk, 1)
     parallel.check_backend(backend, address)
     seed_arr = np.arange(seed, seed + k, dtype=np.int64)
+    noise, noise_tau = check_noise(noise, noise_tau)
     opts = {"transient": transient, "n_periods": n_periods, "steps_per_period": steps_per_period}
+    if noise != "iid-period":  # the default keeps the options (and work-dir keys) as before
+        opts = {**opts, "noise": noise, "noise_tau": noise_tau}
     m, n = vals.size, grid.size
     jobs, where = [], []
     for j, val in enumerate(vals):
@@ -365,7 +376,7 @@ def _linspace(lo_name, lo, hi_name, hi, num_name, num, *, positive: bool) -> np.
 
 
 def _map_command(args) -> int:
-    from gear_env.cli import model_from_args, output_path
+    from gear_env.cli import model_from_args, noise_options_from_args, output_path
 
     omegas = _linspace("--omega-min", args.omega_min, "--omega-max", args.omega_max,
                        "--num-omega", args.num_omega, positive=True)
@@ -399,7 +410,8 @@ def _map_command(args) -> int:
     t0 = time.perf_counter()
     res = chaos_map(model_from_args(args), omegas, param, values, seeds=seeds, seed=seed,
                     variance=v.nonnegative("--variance", args.variance),
-                    transient=transient, n_periods=periods, steps_per_period=steps,
+                    **noise_options_from_args(args), transient=transient, n_periods=periods,
+                    steps_per_period=steps,
                     backend=args.backend, address=args.address, workers=workers,
                     chunk=args.chunk, work_dir=data.with_name(f".{data.name}.work"),
                     progress=not args.no_progress and sys.stderr.isatty())
