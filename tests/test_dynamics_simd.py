@@ -220,8 +220,8 @@ def test_lyapunov_iid_step_on_the_lanes_equals_the_scalar_per_step_benettin():
             dyn._advance_steps(x, om[k : k + 1], c, tab, N, one, 0)
             dyn._advance_steps(y, om[k : k + 1], c, tab, N, one, 0)
             dur = 0.0  # the period's duration, summed step by step, then added to τ
-            for st in range(N):
-                dur += 2.0 * math.pi / (om[k, st] * N)
+            for j in range(N):
+                dur += 2.0 * math.pi / (om[k, j] * N)
             tau += dur
             d2 = 0.0
             for i in range(dyn.N_STATE):
