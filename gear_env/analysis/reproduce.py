@@ -228,6 +228,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
 
     text = _report(s, quick, elapsed, figs, named, noisy, fric, mu_diff, onsets, stats,
                    variances, hyst, seed_onsets)
+    text += "\n" + _sensitivity_report(study, figs, sens_elapsed)
     n_div = sum(diverged.values())
     text += (
         "\n## Divergence check\n\n"
@@ -235,7 +236,6 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
            f"{n_div} bifurcation values diverged (NaN, left out of the figures): "
            + ", ".join(f"{k}: {n}" for k, n in diverged.items() if n) + ".\n")
     )
-    text += "\n" + _sensitivity_report(study, figs, sens_elapsed)
     path = out / "REPORT.md"
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text(text)
