@@ -31,6 +31,7 @@ is ``ogy``: model-based like ``static-detuning``, it also reads the env's full 1
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections.abc import Mapping
@@ -107,7 +108,8 @@ class EnvInfo:
         """Read the layout from a ``HelicalGearEnv`` (wrapped or not).
 
         The observation is ``gear_env.envs._common``'s: K interleaved scaled points
-        (x13, x14), oldest first, then the last action, the normalised ω0 and D.
+        (x13, x14), oldest first, then the last action, the normalised ω0 and D; under
+        ``observe="x13"`` K scaled x13 readings, the last action and ω0.
         """
         from gear_env.envs import _common as ec
 
@@ -116,6 +118,8 @@ class EnvInfo:
         spec = getattr(env, "spec", None)
         steps = getattr(spec, "max_episode_steps", None) or 256
         k, na = cfg.history, cfg.n_act
+        # observe="x13": K sensed x13 values, the action and ω0 (no x14, no D).
+        x13_only = getattr(cfg, "observe", "full") == "x13"
         return cls(
             control=cfg.control,
             action_dim=na,
@@ -124,10 +128,10 @@ class EnvInfo:
             max_detuning=float(cfg.max_detuning),
             max_damping=float(cfg.max_damping),
             history=int(k),
-            x13_slice=tuple(2 * j for j in range(k)),
+            x13_slice=tuple(j if x13_only else 2 * j for j in range(k)),
             x13_centre=float(ec.OBS_CENTER[0]),
             x13_scale=float(ec.OBS_SCALE[0]),
-            omega0_index=2 * k + na,
+            omega0_index=(k if x13_only else 2 * k) + na,
             omega0_centre=float(ec.OMEGA_REF),
             omega0_scale=float(ec.OMEGA_REF),
             omega0=cfg.omega0,
@@ -180,6 +184,16 @@ def _config_of(env):
     raise ValueError(f"`env` must be a gear_env HelicalGear env, got {type(env).__name__}.")
 
 
+def _state_reader(env):
+    """A callable returning ``env``'s current 14-state (a copy)."""
+    u = env.unwrapped
+
+    def state_fn():
+        return u.state
+
+    return state_fn
+
+
 class Controller:
     """Base class: batching, clipping and the SB3 ``predict`` signature.
 
@@ -227,6 +241,16 @@ class Controller:
     def describe(self) -> dict[str, Any]:
         """Settings for the results page."""
         return {"name": self.name}
+
+    def for_twin(self, env) -> Controller:
+        """An independent copy that acts on ``env``, a twin of the env this one acts on.
+
+        ``agents.evaluate``'s closed-loop judge steps a twin env beside each episode and
+        needs the same controller acting on the twin's own signals. Controllers that
+        read only the observation are deep-copied; a controller that reads its env's
+        state (OGY) rebinds to ``env``.
+        """
+        return copy.deepcopy(self)
 
 
 class NoControl(Controller):
@@ -782,11 +806,10 @@ class OGY(Controller):
             if env is None:
                 raise ValueError("`env` must be given for agent 'ogy': it reads the env's "
                                  "14-state each step, got None.")
-            u = env.unwrapped
-
-            def state_fn():
-                return u.state
-
+            state_fn = _state_reader(env)
+            self._reads_env = True
+        else:
+            self._reads_env = False
         if info.periods_per_step != 1:
             raise ValueError(f"`periods_per_step` must be 1 for agent 'ogy' (one kick per mesh "
                              f"period), got {info.periods_per_step}.")
@@ -813,6 +836,16 @@ class OGY(Controller):
         except ValueError as exc:
             self.no_orbit[w] = str(exc)
             return None
+
+    def for_twin(self, env) -> OGY:
+        """A copy reading ``env``'s state (a ``state_fn`` given by the caller is kept)."""
+        fn, self.state_fn = self.state_fn, None  # a closure over this env: not copied
+        try:
+            twin = copy.deepcopy(self)
+        finally:
+            self.state_fn = fn
+        twin.state_fn = _state_reader(env) if self._reads_env else fn
+        return twin
 
     def reset(self, seed: int | None = None) -> None:
         """Start a new evaluation: zero the activity counters."""

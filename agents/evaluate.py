@@ -321,8 +321,9 @@ class ClosedLoopTwin:
 
     Args:
         env: The evaluation env, just reset (its wrappers are copied too).
-        agent: The agent; a deep copy acts on the twin unless it is stateless
-            (``SB3Agent``).
+        agent: The agent; ``agent.for_twin(twin_env)`` (a controller bound to the twin,
+            see ``agents.controllers.Controller.for_twin``) or a deep copy acts on the
+            twin, unless it is stateless (``SB3Agent``).
         d0: Separation (``CLOSED_LOOP_D0``).
     """
 
@@ -333,7 +334,12 @@ class ClosedLoopTwin:
         self.env = copy.deepcopy(env)
         self.u = self.env.unwrapped
         self.u.record_kpis = False
-        self.agent = agent if isinstance(agent, SB3Agent) else copy.deepcopy(agent)
+        if isinstance(agent, SB3Agent):
+            self.agent = agent  # stateless between steps: the same policy acts on the twin
+        elif hasattr(agent, "for_twin"):
+            self.agent = agent.for_twin(self.env)  # rebinds agents that read their env
+        else:
+            self.agent = copy.deepcopy(agent)
         self.d0 = float(d0)
         s = self.u.get_state()
         s.x[0] += self.d0 / math.sqrt(s.x.shape[1])
@@ -613,8 +619,9 @@ def build_parser():
     p.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                    help="env keywords, e.g. omega0=1.2 variance=0.00522 control=damping")
     p.add_argument("--episodes", type=int, default=10, help="episodes (default 10)")
-    p.add_argument("--seed", type=int, default=HELD_OUT_SEED,
-                   help=f"first episode seed (default {HELD_OUT_SEED}, held out from training)")
+    p.add_argument("--seed", type=int, default=None,
+                   help=f"first episode seed (default: a suite id's eval_seed, else "
+                        f"{HELD_OUT_SEED}; held out from training)")
     p.add_argument("--gain", type=float, default=None, help="delayed-feedback gain K")
     p.add_argument("--delay", type=int, default=None, help="delayed-feedback delay p")
     p.add_argument("--stochastic", action="store_true",
@@ -640,6 +647,11 @@ def main(argv: list[str] | None = None) -> int:
             trained = SB3Agent(args.agent[4:]).config.get("env_kwargs") or {}
             env_kwargs = {**{k: x for k, x in trained.items() if k in MODEL_KEYS}, **env_kwargs}
         episodes = v.integer_at_least("--episodes", args.episodes, 1)
+        from gear_env import suite
+
+        if args.seed is None:
+            is_suite = args.env in {x.id for x in suite.SPLITS}
+            args.seed = suite.get(args.env).eval_seed if is_suite else HELD_OUT_SEED
         seed = v.integer_at_least("--seed", args.seed, 0)
         env = make_env(args.env, env_kwargs)
         options = {k: getattr(args, k) for k in ("gain", "delay") if getattr(args, k) is not None}
@@ -655,13 +667,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"agents.evaluate: error: {exc}", file=sys.stderr)
         return 2
     summary = result.to_dict()
+    if args.env in {x.id for x in suite.SPLITS} and not env_kwargs:
+        # A suite id as registered: its score against the published references.
+        summary["normalized_score"] = suite.normalized_score(args.env, result.regular_fraction)
     if args.plot:
         print(f"figure: {args.plot}")
     if args.json:
         print(json.dumps(summary))
     else:
-        for key in JSON_KEYS:
-            print(f"{key:>26}: {summary[key]}")
+        for key in (*JSON_KEYS, "normalized_score"):
+            if key in summary:
+                print(f"{key:>26}: {summary[key]}")
     return 0
 
 

@@ -3,7 +3,7 @@
 ``lyapunov(params, omega; variance, seed, transient, n_periods, ...) -> LyapunovResult``
 
 A reference trajectory ``x`` and a neighbour ``y = x + d0 e`` are advanced together by
-the kernel's RK4 mesh-period map (two lanes of one SIMD block, ``dyn.block_period_nb``,
+the kernel's RK4 mesh-period map (two lanes of one SIMD block, ``dyn.lanes_period_nb``,
 bit-identical to ``dyn.rk4_period``), both with the same
 mesh frequency ``Ω_k`` in period k: under noise this is the exponent of the random
 dynamical system (one realisation of Δω, shared). Every ``renorm_every`` periods the
@@ -47,7 +47,8 @@ def _benettin_block(X0, omegas, coefs, tab, n_steps, n_transient, d0, renorm_eve
     """Benettin runs j0..j1-1 (at most ``_TWINS``) in one SIMD block of the kernel.
 
     Run j's reference ``x`` and neighbour ``y`` are lanes 2q and 2q + 1 of one work
-    vector (`dyn.block_period_nb`), so the twins and up to ``_TWINS`` runs advance in
+    vector (`dyn.lanes_period_nb`, per-period or per-step Ω; the uniform-coefficient
+    lane loop when the rows agree), so the twins and up to ``_TWINS`` runs advance in
     lockstep, each lane bit-identical to ``dyn.rk4_period``. The first ``n_transient``
     periods move ``x`` (``y`` follows as an unused copy). Then ``y = x + d0 e`` with
     ``e = (1, .., 1)/√14``. ``coefs`` is (B, 1, NC), or (B, P, NC) with one row per
@@ -74,6 +75,7 @@ def _benettin_block(X0, omegas, coefs, tab, n_steps, n_transient, d0, renorm_eve
     rows = np.empty(dyn.LANES, dtype=np.int64)  # lanes 2q, 2q + 1 read run j0 + q's Ω's
     for q in range(dyn.LANES):
         rows[q] = j0 + q // 2 if q // 2 < n_live else j0
+    uniform = False
     for k in range(n_total):
         for q in range(_TWINS):
             j = j0 + q if q < n_live else j0
@@ -85,7 +87,9 @@ def _benettin_block(X0, omegas, coefs, tab, n_steps, n_transient, d0, renorm_eve
                 for i in range(NSTATE):
                     y[i] = x[i] + e
                 dyn.set_lane_state_nb(w, 2 * q + 1, y)
-        dyn.lanes_period_nb(w, tab, n_steps, omegas, rows, k)
+        if k == 0 or per_period:  # the lane loop that fits the rows just set
+            uniform = dyn.lanes_share_coefs_nb(w)
+        dyn.lanes_period_nb(w, tab, n_steps, omegas, rows, k, uniform)
         if k >= n_transient:
             since += 1
         renorm = k >= n_transient and (since == renorm_every or k == n_total - 1)

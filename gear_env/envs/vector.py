@@ -93,6 +93,11 @@ class HelicalGearVectorEnv(VectorEnv):
         dispersion_window: int = 32,
         noise: str = "iid-period",
         noise_tau: float | None = None,
+        profile: tuple[tuple[int, float], ...] | None = None,
+        plant: dict[str, Any] | None = None,
+        observe: str = "full",
+        sensor_noise: float = 0.0,
+        rate_limit: float | None = None,
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         max_episode_steps: int | None = 256,
@@ -106,6 +111,8 @@ class HelicalGearVectorEnv(VectorEnv):
             history=history, warmup_periods=warmup_periods, effort_weight=effort_weight,
             scenario=scenario, run_up=run_up, run_up_steps=run_up_steps,
             dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
+            profile=profile, plant=plant,
+            observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
         )
         n = v.integer_at_least("num_envs", num_envs, 1)
         if max_episode_steps is not None:
