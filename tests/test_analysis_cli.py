@@ -105,6 +105,6 @@ def test_reproduce_quick(tmp_path):
     assert [int(g) for g in m.groups()] == [len(sweep), *counts]
     assert "Every run stayed finite with |x| ≤ 1e3." in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert len(pngs) == 18
+    assert len(pngs) == 20  # 18 + the two sensitivity figures (issue 13)
     for name in pngs:
         assert f"]({name})" in text  # every figure is embedded

@@ -16,6 +16,7 @@ from gear_env.cli import (
     add_model_options,
     dump_json,
     model_from_args,
+    noise_options_from_args,
     operating_options_from_args,
     output_dir,
     output_path,
@@ -32,7 +33,7 @@ def _classify(args) -> int:
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 64)
     r = classify(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
-                 n_periods=periods, steps_per_period=steps)
+                 n_periods=periods, steps_per_period=steps, **noise_options_from_args(args))
     if args.json:
         dump_json(r.to_json())
     else:
@@ -51,7 +52,8 @@ def _lyapunov(args) -> int:
     periods = v.integer_at_least("--periods", args.periods, 1)
     d0 = v.positive("--d0", args.d0)
     r = lyapunov(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
-                 n_periods=periods, steps_per_period=steps, d0=d0)
+                 n_periods=periods, steps_per_period=steps, d0=d0,
+                 **noise_options_from_args(args))
     checkpoints = sorted({max(1, len(r.history) * q // 4) for q in (1, 2, 3, 4)})
     conv = [{"tau": float(r.tau[i - 1]), "exponent": float(r.history[i - 1])} for i in checkpoints]
     if args.json:
@@ -87,7 +89,7 @@ def _bifurcation(args) -> int:
         output_path("--data", args.data, (".npz",))
     res = bifurcation(model_from_args(args), np.linspace(lo, hi, num), variance=variance, seed=seed,
                       transient=transient, n_points=points, steps_per_period=steps,
-                      direction=args.direction, fresh=args.fresh,
+                      direction=args.direction, fresh=args.fresh, **noise_options_from_args(args),
                       progress=not args.no_progress and sys.stderr.isatty())
     if args.data is not None:
         print(f"wrote {res.save(args.data)}")
@@ -112,7 +114,8 @@ def _timeseries(args) -> int:
     points = v.integer_at_least("--points", args.points, periods)
     output_path("--out", args.out, FIGURE_SUFFIXES)
     ts = time_series(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
-                     n_periods=periods, n_points=points, steps_per_period=steps)
+                     n_periods=periods, n_points=points, steps_per_period=steps,
+                     **noise_options_from_args(args))
     print(f"wrote {timeseries_figure(ts, args.out)}")
     return 0
 
@@ -190,7 +193,10 @@ def register(subparsers) -> None:
         "reproduce", help="regenerate every result of the paper with this model into DIR/REPORT.md",
         description="Bifurcation diagrams (deterministic, three noise levels, μ = 0 and 0.5), "
                     "Poincaré maps and time histories at the paper's ω values, Lyapunov curves and "
-                    "the chaos-onset table against the paper's. About 2-4 minutes on 2 cores.",
+                    "the chaos-onset table against the paper's, and the sensitivity of the paper's "
+                    "claims to the readings of its text and to the noise model (section 8; its sweeps "
+                    "are cached under $GEAR_ENV_CACHE_DIR, so a rerun or a resumed run is quick). "
+                    "About 6-12 minutes on 2 cores from a cold cache.",
     )
     p.add_argument("--out", required=True, help="output directory (created)")
     p.add_argument("--quick", action="store_true", help="coarse grids, for testing (< 1 minute)")

@@ -170,6 +170,14 @@ class HelicalGearEnv(gym.Env):
       ``run_up[0]`` to ``run_up[1]`` (default 0.5 → 1.6, the paper's sweep; a
       decreasing pair is a coast-down) over ``run_up_steps`` (256) steps and stays
       there; the warm-up runs at ``run_up[0]`` and ``omega0`` is not used.
+    - ``noise``: how Δω enters Ω = ω_cmd + Δω (``gear_env.noise``): "iid-period"
+      (default, the paper's: one N(0, variance) draw per mesh period), "iid-step" (one
+      draw per RK4 step; ``info["mesh_frequencies"]`` then holds each period's effective
+      Ω = 2π / its duration and ``get_state().omegas_step`` the step Ω's) or "ou" (an
+      Ornstein–Uhlenbeck fluctuation of stationary variance ``variance`` and correlation
+      time ``noise_tau`` mesh periods, started stationary at reset and carried across
+      steps). ``noise_tau`` (None) is required by "ou" and refused otherwise. Each equals
+      ``gear_env.noise.draw_delta_omega(np_random, ...)`` with the same ``noise=``.
     - ``scenario="profile"`` with ``profile=((step, ω0), ...)``: ω0 follows the
       piecewise-linear knots (steps increasing from 0; held after the last knot);
       "run-up" is the two-knot profile ((0, run_up[0]), (run_up_steps, run_up[1])),
@@ -211,9 +219,12 @@ class HelicalGearEnv(gym.Env):
       ``reward=`` option, get/set_state and the KPIs were added; out-of-range operating
       values, ``warmup_periods < periods_per_step`` and stepping before ``reset``
       (``gymnasium.error.ResetNeeded``) are now refused. A client that read
-      ``info["regime_hint"]`` must read ``info["period"]``. The options ``profile``,
+      ``info["regime_hint"]`` must read ``info["period"]``. The ``noise=`` /
+      ``noise_tau=`` options (default "iid-period", the previous behaviour) were added;
+      ``EnvState`` gained ``prev`` and ``omegas_step``. The options ``profile``,
       ``plant``, ``observe``/``sensor_noise`` and ``rate_limit`` (the task suite's,
-      ``gear_env.suite``) were added; at their defaults nothing changes.
+      ``gear_env.suite``) were added, with ``EnvState`` fields ``plant``, ``srng`` and
+      ``snoise``; at their defaults nothing changes.
 
     ## Example
 
@@ -249,6 +260,8 @@ class HelicalGearEnv(gym.Env):
         run_up: tuple[float, float] = (0.5, 1.6),
         run_up_steps: int = 256,
         dispersion_window: int = 32,
+        noise: str = "iid-period",
+        noise_tau: float | None = None,
         profile: tuple[tuple[int, float], ...] | None = None,
         plant: dict[str, Any] | None = None,
         observe: str = "full",
@@ -264,7 +277,8 @@ class HelicalGearEnv(gym.Env):
             periods_per_step=periods_per_step, steps_per_period=steps_per_period,
             history=history, warmup_periods=warmup_periods, effort_weight=effort_weight,
             scenario=scenario, run_up=run_up, run_up_steps=run_up_steps,
-            dispersion_window=dispersion_window, profile=profile, plant=plant,
+            dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
+            profile=profile, plant=plant,
             observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
         )
         reward = v.choice("reward", reward, cm.REWARDS)
