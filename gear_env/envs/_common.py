@@ -815,19 +815,13 @@ def _advance_env(x, omegas, om_steps, c, tab, n_steps, out):
 
 
 @njit(cache=True)
-def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta,
-              omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts, win, obs,
-              omega0_n, k_hist, n_win, d_out, period_out, div_out, effort_weight, t, limit,
-              rewards, terminated, truncated, ratios, reward_mode, lyap_weight, y, ypts,
-              rate_out, kpi_on, kpi, noise_mode, rho, q_ou, prev, om_steps):
-    """THE env step of sub-env ``i``: every array is a batch, row ``i`` is written only.
+def _step_pre(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta,
+              omegas, coef, status, effort, dxi, t, noise_mode, rho, q_ou, prev, om_steps):
+    """The first part of sub-env i's step: action → Ω_k and Δξ (`_pre`, if ``do_pre``).
 
-    Action → Ω_k and Δξ (`_pre`, if ``do_pre``; status 2 = noise block exhausted, then
-    nothing changed), the kernel over the step's periods (``dyn.advance_nb``, or
-    `_kpi_periods` when ``kpi_on``), the window/dispersion/observation (`_post`), the
-    reward (and the privileged twin of reward="lyapunov") and the episode-end flags.
-    The single env calls it for its batch of one, the vector env from a ``prange``.
-    The step counter ``t[i]`` counts the steps that advanced.
+    Returns True if env i advances this step (then ``t[i]`` counts it); False if its
+    action is not finite (status 1) or its noise block ran out (status 2): then nothing
+    of row i changed.
     """
     if do_pre:
         st, pos, eff, _, dx, pv = _pre(a_in[i], a[i], mode, omega0[i], max_det, max_damp,
@@ -836,17 +830,25 @@ def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, 
                                        om_steps[i])
         status[i] = st
         if st != 0:
-            return
+            return False
         zpos[i] = pos
         prev[i] = pv
         effort[i] = eff
         dxi[i] = dx
     t[i] += 1
-    tab = tabs[tab_index[i]]
-    if kpi_on:
-        _kpi_periods(x[i], omegas[i], om_steps[i], coef[i], tab, n_steps, pts[i], kpi[i])
-    else:
-        _advance_env(x[i], omegas[i], om_steps[i], coef[i], tab, n_steps, pts[i])
+    return True
+
+
+@njit(cache=True)
+def _step_post(i, x, pts, win, obs, a, omega0_n, k_hist, n_win, d_out, period_out, div_out,
+               effort, effort_weight, t, limit, rewards, terminated, truncated, ratios,
+               reward_mode, lyap_weight, y, rate_out):
+    """The last part of sub-env i's step, after the kernel advanced ``x[i]`` (and ``y[i]``).
+
+    The window/dispersion/observation (`_post` on the step's points ``pts[i]``), the
+    reward (with reward="lyapunov" the rate of the twin ``y[i]``, then its
+    renormalisation) and the episode-end flags.
+    """
     d, p, dv = _post(pts[i], win[i], obs[i], a[i], omega0_n[i], k_hist, n_win, MAX_PERIOD,
                      FLOOR, HINT_TOL, OBS_CENTER[0], OBS_CENTER[1], OBS_SCALE[0],
                      OBS_SCALE[1], ratios[i])
@@ -857,7 +859,6 @@ def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, 
     if reward_mode == 1:
         # agents.rewards.LyapunovReward's shaping, on a twin y = x + d0 e carried in the
         # state: the local rate log(|y - x| / d0) over the step, then renormalised.
-        _advance_env(y[i], omegas[i], om_steps[i], coef[i], tab, n_steps, ypts[i])
         s2 = 0.0
         for j in range(dyn.N_STATE):
             s2 += (y[i, j] - x[i, j]) ** 2
@@ -881,6 +882,38 @@ def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, 
     terminated[i] = dv
     t_now = t[i]
     truncated[i] = t_now >= limit
+
+
+@njit(cache=True)
+def _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos, delta,
+              omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts, win, obs,
+              omega0_n, k_hist, n_win, d_out, period_out, div_out, effort_weight, t, limit,
+              rewards, terminated, truncated, ratios, reward_mode, lyap_weight, y, ypts,
+              rate_out, kpi_on, kpi, noise_mode, rho, q_ou, prev, om_steps):
+    """THE env step of sub-env ``i`` on the scalar kernel; row ``i`` is written only.
+
+    `_step_pre` (action → Ω_k and Δξ; status 2 = noise block exhausted, then nothing
+    changed), the kernel over the step's periods for ``x[i]`` (``dyn.advance_nb``, or
+    `_kpi_periods` when ``kpi_on``) and the twin ``y[i]`` of reward="lyapunov", then
+    `_step_post` (window, dispersion, observation, reward, flags). The single env calls
+    it for its batch of one (`step_serial`); the vector env's `step_parallel` runs the
+    same `_step_pre` and `_step_post` around the SIMD kernel (and this function when
+    KPIs are recorded). The step counter ``t[i]`` counts the steps that advanced.
+    """
+    if not _step_pre(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
+                     delta, omegas, coef, status, effort, dxi, t, noise_mode, rho, q_ou, prev,
+                     om_steps):
+        return
+    tab = tabs[tab_index[i]]
+    if kpi_on:
+        _kpi_periods(x[i], omegas[i], om_steps[i], coef[i], tab, n_steps, pts[i], kpi[i])
+    else:
+        _advance_env(x[i], omegas[i], om_steps[i], coef[i], tab, n_steps, pts[i])
+    if reward_mode == 1:
+        _advance_env(y[i], omegas[i], om_steps[i], coef[i], tab, n_steps, ypts[i])
+    _step_post(i, x, pts, win, obs, a, omega0_n, k_hist, n_win, d_out, period_out, div_out,
+               effort, effort_weight, t, limit, rewards, terminated, truncated, ratios,
+               reward_mode, lyap_weight, y, rate_out)
 
 
 @njit(cache=True)
@@ -922,16 +955,17 @@ def _count_status(run, do_pre, status):
 
 
 @njit(cache=True, parallel=True)
-def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
-                  delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts,
-                  win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
-                  effort_weight, t, limit, rewards, terminated, truncated, ratios,
-                  reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi, noise_mode, rho,
-                  q_ou, prev, om_steps):
-    """`_step_env` over the sub-envs ``run`` in one parallel region (the vector env).
+def step_parallel_scalar(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen,
+                         zpos, delta, omegas, coef, status, effort, dxi, x, tabs, tab_index,
+                         n_steps, pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out,
+                         div_out, effort_weight, t, limit, rewards, terminated, truncated,
+                         ratios, reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi,
+                         noise_mode, rho, q_ou, prev, om_steps):
+    """`_step_env` over the sub-envs ``run`` in one parallel region (scalar kernel per env).
 
-    Every write goes to row ``i``, so the threads share nothing and each sub-env's
-    numbers are those of `step_serial`, bit for bit.
+    The vector env's path while KPIs are recorded (`_kpi_periods` needs every RK4 step
+    of one trajectory), and the pre-SIMD step kept for the benchmark (``Core.simd =
+    False``). Every write goes to row ``i``: each sub-env's numbers are `step_serial`'s.
     """
     for i in prange(a_in.shape[0]):
         if run[i]:
@@ -941,6 +975,129 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
                       effort_weight, t, limit, rewards, terminated, truncated, ratios,
                       reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi, noise_mode,
                       rho, q_ou, prev, om_steps)
+    return _count_status(run, do_pre, status)
+
+
+@njit(cache=True)
+def _simd_blocks(go, tab_index, n_tabs, twin):
+    """The SIMD blocks of the trajectories to advance: the rows ``go``, grouped by table.
+
+    A trajectory is ``2 i`` (env i's state x) or ``2 i + 1`` (its twin y, if ``twin``).
+    Trajectories are listed table by table (the lanes of a block must read one mesh
+    table), env i's x and y side by side (they share coefficients, so a block of them
+    takes the uniform-coefficient loop whenever its envs' rows agree).
+
+    Returns:
+        ``(traj, blocks)``: the trajectory list and (n_blocks, 2) ``(start, n_live)``
+        into it; a block's lanes n_live..LANES-1 are padding (copies of its first lane).
+    """
+    n = go.shape[0]
+    per_env = 2 if twin else 1
+    traj = np.empty(n * per_env, dtype=np.int64)
+    blocks = np.empty((n * per_env // dyn.LANES + n_tabs, 2), dtype=np.int64)
+    m = 0
+    nb = 0
+    for tb in range(n_tabs):
+        g0 = m
+        for i in range(n):
+            if go[i] and tab_index[i] == tb:
+                traj[m] = 2 * i
+                m += 1
+                if twin:
+                    traj[m] = 2 * i + 1
+                    m += 1
+        for s in range(g0, m, dyn.LANES):
+            blocks[nb, 0] = s
+            blocks[nb, 1] = min(dyn.LANES, m - s)
+            nb += 1
+    return traj, blocks[:nb]
+
+
+@njit(cache=True)
+def _advance_block(traj, start, n_live, x, y, omegas, om_steps, coef, tabs, tab_index,
+                   n_steps, pts, ypts):
+    """The SIMD kernel over the step's periods for one block of `_simd_blocks`.
+
+    Lane q holds trajectory ``traj[start + q]`` (env i = traj // 2: x[i], or y[i] for an
+    odd entry) with env i's coefficients and Ω's; every lane is bit-identical to
+    `_advance_env` on that row alone (`dyn.lanes_period_nb`). Writes the points of x to
+    ``pts[i]``, of y to ``ypts[i]``, and the final states to ``x[i]``, ``y[i]``.
+    """
+    w = np.empty(dyn.W_SIZE)
+    rows = np.empty(dyn.LANES, dtype=np.int64)
+    for q in range(dyn.LANES):
+        tr = traj[start + q] if q < n_live else traj[start]
+        i = tr >> 1
+        rows[q] = i
+        if tr & 1:
+            dyn.set_lane_state_nb(w, q, y[i])
+        else:
+            dyn.set_lane_state_nb(w, q, x[i])
+        dyn.set_lane_coefs_nb(w, q, coef[i])
+    uniform = dyn.lanes_share_coefs_nb(w)
+    tab = tabs[tab_index[rows[0]]]
+    per_step = om_steps.shape[2] > 0  # noise="iid-step": one Ω per RK4 step
+    for k in range(omegas.shape[1]):
+        if per_step:
+            dyn.lanes_period_nb(w, tab, n_steps, om_steps, rows, k, uniform)
+        else:
+            dyn.lanes_period_nb(w, tab, n_steps, omegas, rows, k, uniform)
+        for q in range(n_live):
+            tr = traj[start + q]
+            if tr & 1:
+                dyn.get_lane_state_nb(w, q, ypts[tr >> 1, k])
+            else:
+                dyn.get_lane_state_nb(w, q, pts[tr >> 1, k])
+    for q in range(n_live):
+        tr = traj[start + q]
+        if tr & 1:
+            dyn.get_lane_state_nb(w, q, y[tr >> 1])
+        else:
+            dyn.get_lane_state_nb(w, q, x[tr >> 1])
+
+
+@njit(cache=True, parallel=True)
+def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen, zpos,
+                  delta, omegas, coef, status, effort, dxi, x, tabs, tab_index, n_steps, pts,
+                  win, obs, omega0_n, k_hist, n_win, d_out, period_out, div_out,
+                  effort_weight, t, limit, rewards, terminated, truncated, ratios,
+                  reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi, noise_mode, rho,
+                  q_ou, prev, om_steps):
+    """The vector env's step of the sub-envs ``run``: per-env code around the SIMD kernel.
+
+    Three ``prange`` phases in one call: `_step_pre` per env; the SIMD kernel
+    (`_advance_block`) per block of `dyn.LANES` trajectories (the envs' x and, for
+    reward="lyapunov", their twins y), grouped by mesh table; `_step_post` per env.
+    These are the functions `_step_env` runs, and every lane is bit-identical to the
+    scalar kernel, so each sub-env's numbers are those of `step_serial`, bit for bit.
+    While KPIs are recorded (``kpi_on``, evaluation) it is `step_parallel_scalar`.
+    """
+    n = a_in.shape[0]
+    if kpi_on:
+        for i in prange(n):
+            if run[i]:
+                _step_env(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen,
+                          zpos, delta, omegas, coef, status, effort, dxi, x, tabs, tab_index,
+                          n_steps, pts, win, obs, omega0_n, k_hist, n_win, d_out, period_out,
+                          div_out, effort_weight, t, limit, rewards, terminated, truncated,
+                          ratios, reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi,
+                          noise_mode, rho, q_ou, prev, om_steps)
+        return _count_status(run, do_pre, status)
+    go = np.zeros(n, dtype=np.bool_)
+    for i in prange(n):
+        if run[i]:
+            go[i] = _step_pre(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen,
+                              zpos, delta, omegas, coef, status, effort, dxi, t, noise_mode,
+                              rho, q_ou, prev, om_steps)
+    traj, blocks = _simd_blocks(go, tab_index, tabs.shape[0], reward_mode == 1)
+    for b in prange(blocks.shape[0]):
+        _advance_block(traj, blocks[b, 0], blocks[b, 1], x, y, omegas, om_steps, coef, tabs,
+                       tab_index, n_steps, pts, ypts)
+    for i in prange(n):
+        if go[i]:
+            _step_post(i, x, pts, win, obs, a, omega0_n, k_hist, n_win, d_out, period_out,
+                       div_out, effort, effort_weight, t, limit, rewards, terminated,
+                       truncated, ratios, reward_mode, lyap_weight, y, rate_out)
     return _count_status(run, do_pre, status)
 
 
@@ -1108,6 +1265,9 @@ class Core:
         self.lyapunov_weight = float(lyapunov_weight)
         self.limit = int(limit)
         self.parallel = bool(parallel)
+        # The parallel core's kernel: the SIMD blocks (True), or the scalar kernel per env
+        # (False: the pre-SIMD step, kept for benchmarks/bench_env.py). Same bits.
+        self.simd = True
         self.record_kpis = False
         p = cfg.periods_per_step
         self.a_in = np.empty((n, cfg.n_act))
@@ -1240,7 +1400,10 @@ class Core:
             truncated) -> tuple[int, int]:
         """Call the step core (serial or parallel) on the envs ``run``: (n_refill, n_bad)."""
         s, cfg = self.state, self.cfg
-        fn = step_parallel if self.parallel else step_serial
+        if self.parallel:
+            fn = step_parallel if self.simd else step_parallel_scalar
+        else:
+            fn = step_serial
         obs = self.full_obs if self.sensed else s.obs
         return fn(run, do_pre, self.a_in, s.a, cfg.mode, s.omega0, cfg.max_detuning,
            cfg.max_damping, s.sd, s.z, s.zlen, s.zpos, s.delta, s.omegas, s.coef,
