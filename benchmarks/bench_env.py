@@ -9,7 +9,12 @@ Prints, at the env's default 128 RK4 steps per period and after compilation:
 - ``SyncVectorEnv`` over 16 single envs (what a user gets without the native one);
 - the SB3 adapter over the native vector env;
 
-each with its ratio to the raw kernel's one-core rate. The machine is shared, so the
+each with its ratio to the raw kernel's one-core rate. Then, in env-steps per second
+(one mesh period per step), the native vector env at 16, 64, 256 and 1024 envs on its
+SIMD step core (issue 12 item 2), beside the same env on the scalar-kernel step core it
+replaced (``Core.simd = False``, the same bits) and the raw SIMD kernel
+``dynamics.advance_batch`` over the same batch (one period per call: the ceiling).
+ The machine is shared, so the
 timings are interleaved: every repeat times the raw kernel right before each figure,
 and the ratio printed is the median over repeats of (figure rate / kernel rate of the
 same repeat); the best and median absolute rates are printed too. Timed steps stay
@@ -18,6 +23,7 @@ is printed separately. The numba compile time is measured in a fresh process wit
 empty cache.
 
 Usage: python benchmarks/bench_env.py [--steps 250] [--num-envs 16] [--repeats 7] [--no-compile]
+       [--sizes 16 64 256 1024] [--batch-steps 100] [--batch-repeats 5]
 """
 
 from __future__ import annotations
@@ -96,6 +102,62 @@ def vector_runner(envs, steps, n, *, reset):
     return run
 
 
+def batch_table(sizes, steps: int, rep: int) -> None:
+    """Env-steps/s of the native vector env by batch size: SIMD core, scalar core, kernel."""
+    print(f"\nnative vector env by batch size ({steps} steps per timing, one mesh period per "
+          f"step, median of {rep} interleaved repeats; load average "
+          f"{os.getloadavg()[0]:.2f})")
+    head = (f"{'envs':>6}{'SIMD env-steps/s':>18}{'best':>10}{'us/step':>9}"
+            f"{'scalar core':>13}{'SIMD/scalar':>13}{'SIMD kernel':>13}{'env/kernel':>12}")
+    print(head)
+    params = gear_env.ModelParams()
+    tab = dyn.mesh_tables(params, N_STEPS)
+    for n in sizes:
+        venv = gym.make_vec(gear_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+        core = venv.unwrapped._core
+        acts = np.random.default_rng(0).uniform(-1, 1, (steps, n, 1)).astype(np.float32)
+        xs = np.zeros((n, dyn.N_STATE))
+        om = np.full((n, 1), 1.2)
+        coefs = np.ascontiguousarray(np.tile(params.pack(), (n, 1)))
+        out = np.empty((n, 1, dyn.N_STATE))
+
+        def env_rate(simd: bool, r: int, venv=venv, core=core, acts=acts, n=n) -> float:
+            core.simd = simd
+            venv.reset(seed=r)  # not timed
+            t0 = time.perf_counter()
+            for a in acts:
+                venv.step(a)
+            return steps * n / (time.perf_counter() - t0)
+
+        def kernel_rate(xs=xs, om=om, coefs=coefs, out=out, n=n) -> float:
+            xs[:] = 0.0
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                dyn.advance_batch(xs, om, coefs, tab, N_STEPS, out)
+            return steps * n / (time.perf_counter() - t0)
+
+        env_rate(True, 0)
+        env_rate(False, 0)
+        kernel_rate()
+        simd, scalar, kern, vs_scalar, vs_kern = [], [], [], [], []
+        for r in range(rep):
+            k = kernel_rate()
+            a = env_rate(True, r)
+            b = env_rate(False, r)
+            simd.append(a)
+            scalar.append(b)
+            kern.append(k)
+            vs_scalar.append(a / b)
+            vs_kern.append(a / k)
+        core.simd = True
+        venv.close()
+        med = statistics.median(simd)
+        print(f"{n:6d}{med:18,.0f}{max(simd):10,.0f}{1e6 / med:9.2f}"
+              f"{statistics.median(scalar):13,.0f}{statistics.median(vs_scalar):13.2f}"
+              f"{statistics.median(kern):13,.0f}{statistics.median(vs_kern):12.2f}")
+    print("target (issue 12 item 2): >= 500,000 env-steps/s at 1024 envs on 2 cores")
+
+
 COMPILE_CODE = (
         "import time, numpy as np, gymnasium as gym, gear_env\n"
         "t = time.perf_counter()\n"
@@ -114,6 +176,13 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=16, help="envs of the vector benchmarks")
     ap.add_argument("--repeats", type=int, default=7, help="interleaved timings per figure")
     ap.add_argument("--no-compile", action="store_true", help="skip the compile-time probe")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[16, 64, 256, 1024],
+                    help="batch sizes of the env-steps/s table")
+    ap.add_argument("--batch-steps", type=int, default=100,
+                    help="vector steps per timing in that table (<= 250)")
+    ap.add_argument("--batch-repeats", type=int, default=5, help="repeats in that table")
+    ap.add_argument("--table-only", action="store_true",
+                    help="print only the compile time and the batch-size table")
     args = ap.parse_args()
     n, rep = args.num_envs, args.repeats
     steps = min(args.steps, 250)  # inside one 256-step episode
@@ -127,6 +196,9 @@ def main() -> None:
         compile_s = cold_compile_seconds(COMPILE_CODE)
         print(f"numba compile time (env + vector env, empty cache): {compile_s:.1f} s")
 
+    if args.table_only:
+        batch_table(args.sizes, min(args.batch_steps, 250), args.batch_repeats)
+        return
     kernel = Kernel()
     env = gym.make(gear_env.ENV_ID)
     native = gym.make_vec(gear_env.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
@@ -171,6 +243,7 @@ def main() -> None:
           f"{1e3 * statistics.median(times):.2f} ms median")
     print(f"raw kernel: {1e6 / statistics.median(kernel_rates):.2f} us per mesh period (median)")
     print("targets (issue 4): single env >= 0.30 x kernel, native vector env >= 1.2 x kernel")
+    batch_table(args.sizes, min(args.batch_steps, 250), args.batch_repeats)
     print(f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
           f"GOMP_SPINCOUNT={os.environ.get('GOMP_SPINCOUNT')} (importing gear_env bounds the spin "
           f"unless a policy is set); numba layer: {numba.threading_layer()}")

@@ -99,13 +99,50 @@ def period_ratios_nb(points, max_period, floor, out):
         for p in range(pmax):
             out[p] = 0.0
         return pmax
-    for p in range(1, pmax + 1):
+    # Four lags at a time: four independent sums (each in its own order, k ascending, j
+    # inner, as one lag alone) keep the FP adder busy instead of waiting on one chain of
+    # dependent additions; the env's step pays this per env and step (issue 12).
+    p = 1
+    while p + 3 <= pmax:
+        r0 = 0.0
+        r1 = 0.0
         r2 = 0.0
-        for k in range(n - p):
+        r3 = 0.0
+        m = n - p - 3
+        for k in range(m):
             for j in range(d):
-                dx = points[k + p, j] - points[k, j]
-                r2 += dx * dx
-        out[p - 1] = math.sqrt(r2 / (n - p)) / denom
+                x = points[k, j]
+                d0 = points[k + p, j] - x
+                d1 = points[k + p + 1, j] - x
+                d2 = points[k + p + 2, j] - x
+                d3 = points[k + p + 3, j] - x
+                r0 += d0 * d0
+                r1 += d1 * d1
+                r2 += d2 * d2
+                r3 += d3 * d3
+        for k in range(m, n - p):  # the longer lags' last terms, in order
+            for j in range(d):
+                x = points[k, j]
+                d0 = points[k + p, j] - x
+                r0 += d0 * d0
+                if k < m + 2:
+                    d1 = points[k + p + 1, j] - x
+                    r1 += d1 * d1
+                if k < m + 1:
+                    d2 = points[k + p + 2, j] - x
+                    r2 += d2 * d2
+        out[p - 1] = math.sqrt(r0 / (n - p)) / denom
+        out[p] = math.sqrt(r1 / (n - p - 1)) / denom
+        out[p + 1] = math.sqrt(r2 / (n - p - 2)) / denom
+        out[p + 2] = math.sqrt(r3 / (n - p - 3)) / denom
+        p += 4
+    for q in range(p, pmax + 1):
+        r = 0.0
+        for k in range(n - q):
+            for j in range(d):
+                dx = points[k + q, j] - points[k, j]
+                r += dx * dx
+        out[q - 1] = math.sqrt(r / (n - q)) / denom
     return pmax
 
 
