@@ -1105,11 +1105,21 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
 def warmup_batch(xs, omegas, coefs, tabs, tab_index, n_steps, out, om_steps):
     """``dyn.advance_batch`` with a per-episode mesh table ``tabs[tab_index[j]]``.
 
-    ``om_steps`` (m, W, N) are the step Ω's of noise="iid-step", else (m, W, 0).
+    ``om_steps`` (m, W, N) are the step Ω's of noise="iid-step", else (m, W, 0). From
+    `dyn.LANES` episodes on, the SIMD blocks of the vector step (`_simd_blocks`,
+    `_advance_block`: grouped by table, same bits); fewer run the scalar kernel each
+    (a single env's reset would fill one lane of four).
     """
-    for j in prange(xs.shape[0]):
-        _advance_env(xs[j], omegas[j], om_steps[j], coefs[j], tabs[tab_index[j]], n_steps,
-                     out[j])
+    m = xs.shape[0]
+    if m < dyn.LANES:
+        for j in prange(m):
+            _advance_env(xs[j], omegas[j], om_steps[j], coefs[j], tabs[tab_index[j]],
+                         n_steps, out[j])
+        return
+    traj, blocks = _simd_blocks(np.ones(m, dtype=np.bool_), tab_index, tabs.shape[0], False)
+    for b in prange(blocks.shape[0]):
+        _advance_block(traj, blocks[b, 0], blocks[b, 1], xs, xs, omegas, om_steps, coefs,
+                       tabs, tab_index, n_steps, out, out)
 
 
 @dataclass
