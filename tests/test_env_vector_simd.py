@@ -32,6 +32,10 @@ CONFIGS = {
     "iid-step, plant": {"noise": "iid-step", "plant": PLANT},
     "ou, lyapunov": {"noise": "ou", "noise_tau": 3.0, "reward": "lyapunov"},
     "defaults": {},
+    # 128 periods per step use up a 512-draw noise block within an episode: the refill pass
+    # (status 2) re-runs those envs alone, in partly filled blocks.
+    "refills, lyapunov": {"periods_per_step": 128, "warmup_periods": 128,
+                          "steps_per_period": 8, "reward": "lyapunov", "variance": 0.0522},
 }
 SIZES = (1, 3, 5, 6, 13)
 LIMIT = 5
@@ -138,6 +142,9 @@ def test_simd_blocks_cover_each_trajectory_once_and_never_mix_tables(twin):
         lanes = traj[start : start + n_live]
         assert len(set(tab_index[lanes >> 1].tolist())) == 1  # one mesh table per block
         seen.extend(lanes.tolist())
+        if twin:  # an env's x and its twin y share a block (step_parallel needs it)
+            assert sorted(lanes.tolist()) == sorted({2 * (t >> 1) + w for t in lanes
+                                                     for w in (0, 1)})
     want = [2 * i + w for i in np.flatnonzero(go) for w in ((0, 1) if twin else (0,))]
     assert sorted(seen) == sorted(want)  # each live trajectory in exactly one lane
     assert len(blocks) == sum(-(-(int(np.sum(go & (tab_index == t))) * (1 + twin))

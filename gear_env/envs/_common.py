@@ -985,7 +985,9 @@ def _simd_blocks(go, tab_index, n_tabs, twin):
     A trajectory is ``2 i`` (env i's state x) or ``2 i + 1`` (its twin y, if ``twin``).
     Trajectories are listed table by table (the lanes of a block must read one mesh
     table), env i's x and y side by side (they share coefficients, so a block of them
-    takes the uniform-coefficient loop whenever its envs' rows agree).
+    takes the uniform-coefficient loop whenever its envs' rows agree). A group starts a
+    new block and an env's two entries sit at an even offset in it, so an env's x and y
+    always fall in the same block (`step_parallel` steps a whole env per block).
 
     Returns:
         ``(traj, blocks)``: the trajectory list and (n_blocks, 2) ``(start, n_live)``
@@ -1065,12 +1067,15 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
                   q_ou, prev, om_steps):
     """The vector env's step of the sub-envs ``run``: per-env code around the SIMD kernel.
 
-    Three ``prange`` phases in one call: `_step_pre` per env; the SIMD kernel
-    (`_advance_block`) per block of `dyn.LANES` trajectories (the envs' x and, for
-    reward="lyapunov", their twins y), grouped by mesh table; `_step_post` per env.
-    These are the functions `_step_env` runs, and every lane is bit-identical to the
-    scalar kernel, so each sub-env's numbers are those of `step_serial`, bit for bit.
-    While KPIs are recorded (``kpi_on``, evaluation) it is `step_parallel_scalar`.
+    One ``prange`` over SIMD blocks (`_simd_blocks`: the envs ``run``, grouped by mesh
+    table; for reward="lyapunov" env i's x and twin y are lanes of the same block). A
+    block runs `_step_pre` for its envs, the SIMD kernel (`_advance_block`) on the
+    lanes of the envs that advance, then `_step_post` for those envs: the functions
+    `_step_env` runs, and every lane is bit-identical to the scalar kernel, so each
+    sub-env's numbers are those of `step_serial`, bit for bit. One parallel region per
+    step, not one per phase: each region's fork and join costs ~0.1 - 0.3 ms on a
+    shared 2-core machine (gear_env/__init__.py). While KPIs are recorded (``kpi_on``,
+    evaluation) it is `step_parallel_scalar`'s loop.
     """
     n = a_in.shape[0]
     if kpi_on:
@@ -1083,21 +1088,32 @@ def step_parallel(run, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, 
                           ratios, reward_mode, lyap_weight, y, ypts, rate_out, kpi_on, kpi,
                           noise_mode, rho, q_ou, prev, om_steps)
         return _count_status(run, do_pre, status)
-    go = np.zeros(n, dtype=np.bool_)
-    for i in prange(n):
-        if run[i]:
-            go[i] = _step_pre(i, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd, z, zlen,
-                              zpos, delta, omegas, coef, status, effort, dxi, t, noise_mode,
-                              rho, q_ou, prev, om_steps)
-    traj, blocks = _simd_blocks(go, tab_index, tabs.shape[0], reward_mode == 1)
+    traj, blocks = _simd_blocks(run, tab_index, tabs.shape[0], reward_mode == 1)
     for b in prange(blocks.shape[0]):
-        _advance_block(traj, blocks[b, 0], blocks[b, 1], x, y, omegas, om_steps, coef, tabs,
-                       tab_index, n_steps, pts, ypts)
-    for i in prange(n):
-        if go[i]:
-            _step_post(i, x, pts, win, obs, a, omega0_n, k_hist, n_win, d_out, period_out,
-                       div_out, effort, effort_weight, t, limit, rewards, terminated,
-                       truncated, ratios, reward_mode, lyap_weight, y, rate_out)
+        start = blocks[b, 0]
+        lanes = np.empty(dyn.LANES, dtype=np.int64)
+        n_live = 0
+        ok = False
+        for q in range(blocks[b, 1]):
+            tr = traj[start + q]
+            if tr & 1 == 0:  # env i's x; its twin y (if any) is the next entry
+                ok = _step_pre(tr >> 1, do_pre, a_in, a, mode, omega0, max_det, max_damp, sd,
+                               z, zlen, zpos, delta, omegas, coef, status, effort, dxi, t,
+                               noise_mode, rho, q_ou, prev, om_steps)
+            if ok:
+                lanes[n_live] = tr
+                n_live += 1
+        if n_live == 0:
+            continue
+        _advance_block(lanes, 0, n_live, x, y, omegas, om_steps, coef, tabs, tab_index,
+                       n_steps, pts, ypts)
+        for q in range(n_live):
+            tr = lanes[q]
+            if tr & 1 == 0:
+                _step_post(tr >> 1, x, pts, win, obs, a, omega0_n, k_hist, n_win, d_out,
+                           period_out, div_out, effort, effort_weight, t, limit, rewards,
+                           terminated, truncated, ratios, reward_mode, lyap_weight, y,
+                           rate_out)
     return _count_status(run, do_pre, status)
 
 
