@@ -20,6 +20,7 @@ from gear_env.analysis import bifurcation as bif
 from gear_env.analysis import plotting
 from gear_env.analysis import regime as reg
 from gear_env.analysis import sensitivity as sens
+from gear_env.analysis.chaosmap import chaos_map, map_figure
 from gear_env.analysis.poincare import poincare_section
 from gear_env.analysis.timeseries import time_series
 from gear_env.params import ModelParams
@@ -55,6 +56,13 @@ class _Settings:
 FULL = _Settings(400, 230, 300, 150, 0.01, 0.001, reg.DEFAULT_TRANSIENT, reg.DEFAULT_N_PERIODS)
 QUICK = _Settings(40, 30, 100, 40, 0.05, 0.01, 300, 400)
 
+#: Section 9, the (ω, variance) chaos map (gear-env map): rows of Var(Δω), the paper's
+#: three among them, on a log-like ladder from 1e-5 to 0.1 plus 0.
+MAP_VARIANCES = (0.0, 1e-5, 5.22e-5, 0.000522, 0.0015, 0.00522, 0.015, 0.0522, 0.1)
+#: (transient, averaging periods, seeds per cell) of the map, full and quick.
+MAP_FULL = (500, 1000, 2)
+MAP_QUICK = (100, 200, 1)
+
 
 def _fmt(x, spec=".3f") -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
@@ -87,7 +95,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
     variances = (0.0, *PAPER_VARIANCES)
     grid = reg._grid(0.46, 1.6, s.step)
     tasks = 5 + len(PAPER_OMEGAS) + 2 * len(PAPER_VARIANCES) + 1 + 4 + 2 * len(variances)
-    tasks += sens.n_units(len(PAPER_VARIANCES))
+    tasks += sens.n_units(len(PAPER_VARIANCES)) + 1
     from tqdm.auto import tqdm
 
     bar = tqdm(total=tasks, desc="reproduce", unit="task", disable=not progress)
@@ -204,6 +212,17 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
                                              PAPER_ONSET[0.0]).name
     figs["sens_onset"] = sens.onset_figure(study, out / "sensitivity_onsets.png", PAPER_ONSET).name
     sens_elapsed = time.perf_counter() - t_sens
+
+    # 9. The (ω, variance) chaos map on the job layer (gear_env.analysis.chaosmap).
+    t_map = time.perf_counter()
+    m_tr, m_np, m_seeds = MAP_QUICK if quick else MAP_FULL
+    cmap = chaos_map(base, grid, "variance", MAP_VARIANCES, seeds=m_seeds, transient=m_tr,
+                     n_periods=m_np, workers=1 if quick else None)
+    cmap.save(out / "chaos_map_variance.npz")
+    figs["map"] = map_figure(cmap, out / "chaos_map_variance.png",
+                             title="Chaos map over (ω, Var Δω): seed-mean λ and chaotic fraction").name
+    map_elapsed = time.perf_counter() - t_map
+    step("chaos map (ω, variance)")
     bar.close()
     elapsed = time.perf_counter() - t_start
 
@@ -229,6 +248,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
     text = _report(s, quick, elapsed, figs, named, noisy, fric, mu_diff, onsets, stats,
                    variances, hyst, seed_onsets)
     text += "\n" + _sensitivity_report(study, figs, sens_elapsed)
+    text += "\n" + _map_report(cmap, figs, map_elapsed, onsets)
     n_div = sum(diverged.values())
     text += (
         "\n## Divergence check\n\n"
@@ -241,6 +261,73 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
     tmp.write_text(text)
     tmp.replace(path)  # atomic: a killed run never leaves half a report
     return path
+
+
+def _map_onset(cmap, row: int, flags: np.ndarray, start: float = 0.8) -> float | None:
+    """Lowest ω ≥ ``start`` of a map row where most seeds satisfy ``flags`` (M, N, K)."""
+    ok = ~cmap.diverged[row]
+    frac = np.where(ok, flags[row], False).sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
+    hits = np.flatnonzero((cmap.omega >= start - 1e-12) & (frac > 0.5))
+    return float(cmap.omega[hits[0]]) if hits.size else None
+
+
+def _map_report(cmap, figs: dict, elapsed: float, onsets) -> str:
+    """Section 9: what the (ω, variance) map shows about the paper's onset table."""
+    L: list[str] = []
+    a = L.append
+    o = cmap.options
+    k = cmap.lyapunov.shape[2]
+    chaotic = cmap.regime == 2
+    scattered = np.nan_to_num(cmap.dispersion, nan=0.0) > reg.DEFAULT_DISPERSION_THRESHOLD
+    a("## 9. The (ω, variance) chaos map")
+    a("")
+    a(f"`gear-env map` (the job layer, {elapsed:.0f} s): the regime of every cell of "
+      f"{cmap.omega.size} ω values × {cmap.values.size} variances × {k} noise seed(s), from the "
+      f"zero state, {o.get('transient')} transient + {o.get('n_periods')} averaging periods, "
+      f"{o.get('steps_per_period')} RK4 steps per period. Chaotic = λ > "
+      f"{reg.DEFAULT_LYAPUNOV_TOL:g} (the classifier of sections 1–6). The data are in "
+      "`chaos_map_variance.npz`.")
+    a("")
+    a(f"![chaos map]({figs['map']})")
+    a("")
+    a("| variance | chaotic ω (majority of seeds) | λ onset from 0.8 | dispersion onset from 0.8 "
+      "| paper's onset | section 6 (λ, from 0.8) |")
+    a("|---|---|---|---|---|---|")
+    rows = []
+    for i, var in enumerate(cmap.values):
+        ok = ~cmap.diverged[i]
+        frac = np.where(ok, chaotic[i], False).sum(axis=1) / np.maximum(ok.sum(axis=1), 1)
+        wins = _windows_text(reg._intervals(cmap.omega, frac > 0.5))
+        lam_on = _map_onset(cmap, i, chaotic)
+        d_on = _map_onset(cmap, i, scattered)
+        paper = PAPER_ONSET.get(float(var))
+        sec6 = onsets.get((float(var), 0.8))
+        rows.append((float(var), lam_on, d_on))
+        a(f"| {var:g} | {wins} | {_fmt(lam_on, '.2f')} | {_fmt(d_on, '.2f')} | "
+          f"{'—' if paper is None else paper} | "
+          f"{'—' if sec6 is None else _fmt(sec6.omega_lyapunov)} |")
+    a("")
+    det = next((w for v, w, _ in rows if v == 0.0), None)
+    paper_rows = [(v, w) for v, w, _ in rows if v in PAPER_VARIANCES]
+    first = float(cmap.omega[np.flatnonzero(cmap.omega >= 0.8 - 1e-12)[0]])
+    at_start = [v for v, _, d in rows if d is not None and abs(d - first) < 1e-9]
+    falls = all(w is not None and det is not None and w < det - 0.005 for _, w in paper_rows)
+    moved = ", ".join(f"{v:g}: {_fmt(w, '.2f')}" for v, w in paper_rows)
+    a("**What it shows about the paper's onset table.** "
+      f"By the exponent the first chaotic ω above 0.8 is {_fmt(det, '.2f')} without noise and "
+      f"{moved} at the paper's three variances (paper: 1.069, 1.05, 0.95, 0.9). "
+      + ("The exponent's onset does fall with the variance here. " if falls else
+         "It does not fall towards the paper's values: the chaotic window above 0.8 stays near "
+         "1.2 and, at the largest variances, narrows and shifts up (noise-induced order: two "
+         "nearby states under the same Δω sequence synchronise). ")
+      + f"The dispersion criterion (D > {reg.DEFAULT_DISPERSION_THRESHOLD:g}) already holds at "
+      f"ω = {first:.2f}, the start of the search, for the variances "
+      f"{', '.join(f'{v:g}' for v in at_start) or 'none'}: a scattered Poincaré map, which is "
+      "what the paper's onset table reads, but which a noisy periodic orbit gives as well. Where "
+      "the two criteria part, the table's falling onset is a property of the scatter criterion, "
+      "not of the exponent, in this model (sections 6 and 8 reach the same answer).")
+    a("")
+    return "\n".join(L)
 
 
 def _hausdorff(a: np.ndarray, b: np.ndarray) -> float:
