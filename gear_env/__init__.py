@@ -1,7 +1,8 @@
 """gear_env: nonlinear helical-gear dynamics, chaos analysis and a Gymnasium benchmark.
 
 Importing the package registers ``gear_env/HelicalGear-v0`` and the task suite
-(:mod:`gear_env.suite`) with Gymnasium.
+(:mod:`gear_env.suite`) with Gymnasium (>= 0.29.1; what differs between Gymnasium lines
+is decided once in :mod:`gear_env._compat`).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
 
 from gymnasium.envs.registration import register, registry  # noqa: E402
 
+from gear_env._compat import vector_registration  # noqa: E402
 from gear_env._validate import DivergenceError  # noqa: E402
 from gear_env.params import GearGeometry, ModelParams  # noqa: E402
 
@@ -34,7 +36,8 @@ if ENV_ID not in registry:
     register(
         id=ENV_ID,
         entry_point="gear_env.envs.helical_gear:HelicalGearEnv",
-        vector_entry_point="gear_env.envs.vector:HelicalGearVectorEnv",
+        # The native vector env where Gymnasium has the 1.x vector API (gear_env._compat).
+        **vector_registration("gear_env.envs.vector:HelicalGearVectorEnv"),
         max_episode_steps=256,
     )
 

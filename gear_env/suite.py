@@ -206,12 +206,14 @@ def register_all() -> None:
     """Register every split with Gymnasium (idempotent; done on ``import gear_env``)."""
     from gymnasium.envs.registration import register, registry
 
+    from gear_env._compat import vector_registration
+
     for s in SPLITS:
         if s.id not in registry:
             register(
                 id=s.id,
                 entry_point=ENTRY_POINT,
-                vector_entry_point=VECTOR_ENTRY_POINT,
+                **vector_registration(VECTOR_ENTRY_POINT),
                 max_episode_steps=EPISODE_STEPS,
                 kwargs=dict(s.kwargs),
             )

@@ -1,5 +1,9 @@
 """Stable-Baselines3 ``VecEnv`` over the native vector env (SB3 rejects Gymnasium vector envs).
 
+Where the native vector env is unavailable (Gymnasium 0.29, ``gear_env._compat``),
+:func:`make_sb3_vec_env` returns :class:`GearDummyVecEnv`, SB3's ``DummyVecEnv`` over
+single envs, with the same seeding, episodes and info keys.
+
 Example:
     >>> from gear_env.envs.sb3 import make_sb3_vec_env
     >>> venv = make_sb3_vec_env(num_envs=4, seed=0)
@@ -9,12 +13,13 @@ Example:
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env import DummyVecEnv
 from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnv,
     VecEnvIndices,
@@ -22,6 +27,9 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
+from gear_env import _validate as v
+from gear_env._compat import NATIVE_VECTOR, AutoresetMode
+from gear_env.envs.helical_gear import HelicalGearEnv
 from gear_env.envs.vector import HelicalGearVectorEnv
 
 
@@ -155,6 +163,48 @@ class GearSB3VecEnv(VecEnv):
         return [None] * self.num_envs if frames is None else list(frames)
 
 
+class GearDummyVecEnv(DummyVecEnv):
+    """SB3's ``DummyVecEnv`` over single envs: `make_sb3_vec_env` without the native vector env.
+
+    Sub-env i is a ``HelicalGearEnv`` behind Gymnasium's ``TimeLimit``; SB3 seeds it with
+    ``s + i`` and resets it inside ``step_wait``, so its episodes are those of the native
+    adapter bit for bit, one Python step per sub-env instead of one parallel region.
+
+    Args:
+        env_fns: Callables that build the sub-envs.
+        info_keys: As for :class:`GearSB3VecEnv`; SB3's own keys
+            (``terminal_observation``, ``TimeLimit.truncated``) are always kept.
+    """
+
+    _SB3_KEYS = frozenset(("terminal_observation", "TimeLimit.truncated"))
+
+    def __init__(self, env_fns, *, info_keys: Sequence[str] | None = None):
+        super().__init__(env_fns)
+        self.info_keys = None if info_keys is None else frozenset(info_keys)
+
+    def _keep(self, info: dict[str, Any]) -> dict[str, Any]:
+        return {k: x for k, x in info.items() if k in self.info_keys or k in self._SB3_KEYS}
+
+    def reset(self) -> VecEnvObs:
+        """Reset every sub-env with the seeds/options set by ``seed``/``set_options``."""
+        obs = super().reset()
+        if self.info_keys is not None:
+            self.reset_infos = [self._keep(info) for info in self.reset_infos]
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step all sub-envs; finished ones are reset in the same call (SB3 semantics)."""
+        obs, rewards, dones, infos = super().step_wait()
+        if self.info_keys is not None:
+            infos = [self._keep(info) for info in infos]
+        return obs, rewards, dones, infos
+
+
+def _single_env(max_episode_steps: int | None, env_kwargs: dict[str, Any]) -> gym.Env:
+    env = HelicalGearEnv(**env_kwargs)
+    return env if max_episode_steps is None else gym.wrappers.TimeLimit(env, max_episode_steps)
+
+
 def make_sb3_vec_env(
     num_envs: int = 8,
     *,
@@ -172,12 +222,24 @@ def make_sb3_vec_env(
             ``autoreset_mode`` is fixed to SAME_STEP.
 
     Returns:
-        The SB3 ``VecEnv``.
+        The SB3 ``VecEnv``: a :class:`GearSB3VecEnv`, or where the native vector env is
+        unavailable (``gear_env._compat.FALLBACK_NOTE``) a :class:`GearDummyVecEnv`.
     """
     if "autoreset_mode" in env_kwargs:
         raise ValueError(
             f"`autoreset_mode` is fixed to SAME_STEP for SB3, got {env_kwargs['autoreset_mode']!r}."
         )
+    if not NATIVE_VECTOR:
+        n = v.integer_at_least("num_envs", num_envs, 1)
+        limit = env_kwargs.pop("max_episode_steps", 256)  # the native env's default
+        if limit is not None:
+            limit = v.integer_at_least("max_episode_steps", limit, 1)
+        HelicalGearEnv(**env_kwargs)  # bad keywords fail here, not in the first sub-env
+        fns = [functools.partial(_single_env, limit, env_kwargs) for _ in range(n)]
+        fallback = GearDummyVecEnv(fns, info_keys=info_keys)
+        if seed is not None:
+            fallback.seed(seed)
+        return fallback
     venv = HelicalGearVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
     adapter = GearSB3VecEnv(venv, info_keys=info_keys)
     if seed is not None:

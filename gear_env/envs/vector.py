@@ -2,6 +2,10 @@
 
 Each step is one parallel region: the shared step core ``_common.step_parallel`` (numba
 ``prange`` over the envs of `_common._step_env`, the same function the single env runs).
+
+It needs Gymnasium's 1.x vector API (``gear_env._compat.NATIVE_VECTOR``); on Gymnasium
+0.29 the module imports but constructing the env raises, naming the fallback
+(``gear_env._compat.FALLBACK_NOTE``).
 """
 
 from __future__ import annotations
@@ -10,13 +14,14 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
+from gymnasium.error import DependencyNotInstalled, ResetNeeded
 from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector import VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
+from gear_env._compat import FALLBACK_NOTE, GYMNASIUM_VERSION, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs import _common as cm
 from gear_env.envs._common import EnvConfig
 
@@ -47,7 +52,8 @@ class HelicalGearVectorEnv(VectorEnv):
         num_envs: Number of sub-envs (>= 1).
         max_episode_steps: Steps before truncation (256, the registered limit); None
             for no limit. ``gym.make_vec`` passes the registered value.
-        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default, as ``SyncVectorEnv``),
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default, as ``SyncVectorEnv``; the
+            enum is ``gear_env._compat.AutoresetMode``, Gymnasium's where it has one),
             ``SAME_STEP`` (``info["final_obs"]``/``info["final_info"]``; used by the
             SB3 adapter) or ``DISABLED`` (reset with ``options={"reset_mask": m}``).
 
@@ -97,6 +103,11 @@ class HelicalGearVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
     ) -> None:
+        if not NATIVE_VECTOR:
+            raise DependencyNotInstalled(
+                f"HelicalGearVectorEnv needs Gymnasium >= 1.0, found {GYMNASIUM_VERSION}. "
+                + FALLBACK_NOTE
+            )
         cfg = EnvConfig.build(
             control=control, omega0=omega0, variance=variance, mu=mu, stiffness=stiffness,
             max_detuning=max_detuning, max_damping=max_damping,
