@@ -11,10 +11,16 @@ from gymnasium.error import ResetNeeded
 
 import gear_env  # noqa: F401
 from gear_env import dynamics as dyn
+from gear_env._compat import NATIVE_VECTOR
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
 from gear_env.envs import _common as cm
 
 FAST = {"warmup_periods": 20}
+
+native_only = pytest.mark.skipif(
+    not NATIVE_VECTOR,
+    reason="HelicalGearVectorEnv needs Gymnasium's 1.x gymnasium.vector.VectorEnv (absent on 0.29)",
+)
 
 
 def _roll(env, actions):
@@ -78,6 +84,7 @@ def test_set_state_refuses_another_layout():
         env.set_state({"x": 0})
 
 
+@native_only
 def test_vector_get_set_state_round_trip():
     venv = HelicalGearVectorEnv(3, **FAST)
     venv.reset(seed=1)
@@ -91,6 +98,7 @@ def test_vector_get_set_state_round_trip():
     np.testing.assert_array_equal(np.array(first), np.array(again))
 
 
+@native_only
 def test_single_env_is_the_vector_core_of_one_bit_for_bit():
     # Same EnvState layout, same step core (serial vs prange loop over _step_env).
     single = HelicalGearEnv(**FAST)
@@ -122,6 +130,10 @@ def test_kpi_recording_does_not_change_the_trajectory():
 def test_step_before_reset_raises_reset_needed():
     with pytest.raises(ResetNeeded):
         HelicalGearEnv(**FAST).step(np.zeros(1))
+
+
+@native_only
+def test_vector_step_before_reset_raises_reset_needed():
     with pytest.raises(ResetNeeded):
         HelicalGearVectorEnv(2, **FAST).step(np.zeros((2, 1)))
 
@@ -145,7 +157,8 @@ def test_step_before_reset_raises_reset_needed():
     ],
 )
 def test_out_of_range_operating_values_are_refused_at_construction(kwargs, needle):
-    for cls in (HelicalGearEnv, lambda **kw: HelicalGearVectorEnv(2, **kw)):
+    vector = [lambda **kw: HelicalGearVectorEnv(2, **kw)] if NATIVE_VECTOR else []
+    for cls in (HelicalGearEnv, *vector):
         with pytest.raises(ValueError, match=needle):
             cls(**kwargs)
 

@@ -1,16 +1,27 @@
-"""The native vector env and the SB3 adapter: exact agreement with single envs."""
+"""The native vector env and the SB3 adapter: exact agreement with single envs.
+
+The native vector env's tests skip on Gymnasium 0.29 (no 1.x vector API); the SB3
+adapter's run on every line (on 0.29 `make_sb3_vec_env` is the DummyVecEnv fallback).
+"""
 
 from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import SyncVectorEnv
 
 import gear_env
+from gear_env._compat import NATIVE_VECTOR, AutoresetMode
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
 from gear_env.envs import _common as cm
-from gear_env.envs.sb3 import GearSB3VecEnv, make_sb3_vec_env
+from gear_env.envs.sb3 import GearDummyVecEnv, GearSB3VecEnv, make_sb3_vec_env
+
+native_only = pytest.mark.skipif(
+    not NATIVE_VECTOR,
+    reason="the native vector env needs Gymnasium's 1.x gymnasium.vector.VectorEnv and "
+    "make_vec(vectorization_mode='vector_entry_point') (absent on 0.29)",
+)
 
 # Short episodes so that autoresets happen within the test; several periods per step
 # and both actions exercise every buffer shape.
@@ -41,6 +52,7 @@ def _assert_same(a, b, path="root"):
         assert np.array_equal(a, b, equal_nan=True), (path, a, b)
 
 
+@native_only
 def test_make_vec_builds_the_native_vector_env():
     envs = gym.make_vec(gear_env.ENV_ID, num_envs=3, vectorization_mode="vector_entry_point",
                         warmup_periods=5)
@@ -52,6 +64,7 @@ def test_make_vec_builds_the_native_vector_env():
     assert envs.observation_space.contains(obs)
 
 
+@native_only
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
 def test_vector_env_equals_sync_vector_env_bit_for_bit(mode):
     """Sub-env i seeded s + i == a single env seeded s + i, across autoresets."""
@@ -72,6 +85,7 @@ def test_vector_env_equals_sync_vector_env_bit_for_bit(mode):
     assert resets >= 2 * n  # several episodes per sub-env were compared
 
 
+@native_only
 def test_vector_env_i_equals_single_env_with_seed_s_plus_i():
     n, s = 4, 100
     native = HelicalGearVectorEnv(n, **KW)
@@ -90,6 +104,7 @@ def test_vector_env_i_equals_single_env_with_seed_s_plus_i():
     np.testing.assert_array_equal(native.state, np.array([e.state for e in singles]))
 
 
+@native_only
 def test_vector_step_is_one_fused_parallel_call(monkeypatch):
     # One step of N envs is one call of the parallel (prange) step core, which runs the
     # kernel's per-env map dyn.advance_nb; never N Python-level kernel calls. The single
@@ -114,6 +129,7 @@ def test_vector_step_is_one_fused_parallel_call(monkeypatch):
     assert not cm.step_serial.targetoptions.get("parallel", False)
 
 
+@native_only
 def test_vector_reset_options_per_env_and_reset_mask():
     native = HelicalGearVectorEnv(3, warmup_periods=10, autoreset_mode=AutoresetMode.DISABLED)
     _, info = native.reset(seed=0, options={"omega0": np.array([0.7, 0.8, 0.9]), "variance": 0.0})
@@ -129,6 +145,7 @@ def test_vector_reset_options_per_env_and_reset_mask():
         native.reset(seed=[1, 2])
 
 
+@native_only
 def test_vector_bad_actions_and_arguments():
     native = HelicalGearVectorEnv(2, warmup_periods=5)
     native.reset(seed=0)
@@ -147,6 +164,7 @@ def test_vector_bad_actions_and_arguments():
         HelicalGearVectorEnv(2, control="pitch")
 
 
+@native_only
 def test_vector_divergence_terminates_and_autoresets():
     # ω0 = 0.42 is accepted at N = 8 (>= 0.40), but Δω draws push Ω_k below the RK4
     # stability bound within the step's 20 periods.
@@ -160,6 +178,7 @@ def test_vector_divergence_terminates_and_autoresets():
     assert (rew == 0.0).all() and not term.any() and info["_state"].all()
 
 
+@native_only
 def test_vector_render_rgb_array():
     native = HelicalGearVectorEnv(2, warmup_periods=10, render_mode="rgb_array")
     native.reset(seed=0)
@@ -175,7 +194,7 @@ def test_vector_render_rgb_array():
 
 def test_sb3_adapter_follows_vecenv_semantics():
     venv = make_sb3_vec_env(3, seed=7, max_episode_steps=5, warmup_periods=10)
-    assert isinstance(venv, GearSB3VecEnv)
+    assert isinstance(venv, GearSB3VecEnv if NATIVE_VECTOR else GearDummyVecEnv)
     obs = venv.reset()
     singles = [HelicalGearEnv(warmup_periods=10) for _ in range(3)]
     np.testing.assert_array_equal(obs, np.array([e.reset(seed=7 + i)[0] for i, e in enumerate(singles)]))
@@ -193,7 +212,8 @@ def test_sb3_adapter_follows_vecenv_semantics():
         np.testing.assert_array_equal(infos[i]["terminal_observation"], last[i][0])
         assert infos[i]["dispersion"] == last[i][4]["dispersion"]
     assert venv.get_attr("steps_per_period") == [128, 128, 128]
-    assert venv.env_is_wrapped(gym.Wrapper) == [False, False, False]
+    # The native env has its time limit built in; the fallback's single envs wear TimeLimit.
+    assert venv.env_is_wrapped(gym.Wrapper) == [not NATIVE_VECTOR] * 3
 
 
 def test_sb3_adapter_seed_and_set_options():
@@ -210,9 +230,13 @@ def test_sb3_adapter_seed_and_set_options():
     np.testing.assert_array_equal(obs[1], o1)
 
 
+@native_only
 def test_sb3_adapter_requires_same_step():
     with pytest.raises(ValueError, match="SAME_STEP"):
         GearSB3VecEnv(HelicalGearVectorEnv(2, warmup_periods=2))
+
+
+def test_make_sb3_vec_env_fixes_the_autoreset_mode():
     with pytest.raises(ValueError, match="autoreset_mode"):
         make_sb3_vec_env(2, autoreset_mode=AutoresetMode.NEXT_STEP)
 
