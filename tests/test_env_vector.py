@@ -12,7 +12,7 @@ import pytest
 from gymnasium.vector import SyncVectorEnv
 
 import gear_env
-from gear_env._compat import NATIVE_VECTOR, AutoresetMode
+from gear_env._compat import HAS_AUTORESET_MODE, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
 from gear_env.envs import _common as cm
 from gear_env.envs.sb3 import GearDummyVecEnv, GearSB3VecEnv, make_sb3_vec_env
@@ -65,14 +65,21 @@ def test_make_vec_builds_the_native_vector_env():
 
 
 @native_only
-@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("mode", [
+    AutoresetMode.NEXT_STEP,
+    pytest.param(AutoresetMode.SAME_STEP, marks=pytest.mark.skipif(
+        not HAS_AUTORESET_MODE,
+        reason="this Gymnasium's SyncVectorEnv has no autoreset_mode (AutoresetMode came in 1.1)")),
+])
 def test_vector_env_equals_sync_vector_env_bit_for_bit(mode):
     """Sub-env i seeded s + i == a single env seeded s + i, across autoresets."""
     n, limit = 3, 12
     native = HelicalGearVectorEnv(n, max_episode_steps=limit, autoreset_mode=mode, **KW)
+    # Gymnasium 1.0's SyncVectorEnv always autoresets on the next step (NEXT_STEP).
+    sync_kw = {"autoreset_mode": mode} if HAS_AUTORESET_MODE else {}
     sync = SyncVectorEnv(
         [lambda: gym.make(gear_env.ENV_ID, max_episode_steps=limit, **KW) for _ in range(n)],
-        autoreset_mode=mode,
+        **sync_kw,
     )
     _assert_same(native.reset(seed=21), sync.reset(seed=21))
     rng = np.random.default_rng(5)
