@@ -57,7 +57,7 @@ FALLBACK_NOTE: str = (
     "On Gymnasium 0.29 the native vector env (HelicalGearVectorEnv, gym.make_vec's "
     '"vector_entry_point") needs the 1.x vector API and is not registered, so '
     'gym.make_vec(id, num_envs, vectorization_mode="sync") gives Gymnasium 0.29\'s '
-    "SyncVectorEnv and make_sb3_vec_env gives SB3's DummyVecEnv over single envs: the same "
+    "experimental SyncVectorEnv and make_sb3_vec_env gives SB3's DummyVecEnv over single envs: the same "
     "episodes bit for bit, without the one-parallel-region step."
 )
 

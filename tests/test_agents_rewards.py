@@ -16,7 +16,9 @@ def test_rates_sum_to_the_finite_time_exponent_and_reward_is_shaped():
                             max_episode_steps=steps, effort_weight=0.01)
     venv = LyapunovReward(base, lyapunov_weight=2.0, effort_weight=0.5)
     venv.reset()
-    x0 = venv.get_attr("state")[0][1].copy()
+    # _states: the (n, 14) states from either adapter (the native one returns the batch
+    # per index, the DummyVecEnv fallback of Gymnasium 0.29 one state per sub-env).
+    x0 = venv._states()[1].copy()
     actions = np.array([[0.0], [-0.6]], dtype=np.float32)
     rates, omegas, shaped = [], [], []
     for t in range(steps):
@@ -28,7 +30,7 @@ def test_rates_sum_to_the_finite_time_exponent_and_reward_is_shaped():
         if t < steps - 1:
             assert not dones.any()
             # The twin's reference trajectory is the env's own state, bit for bit.
-            np.testing.assert_array_equal(venv._x, venv.get_attr("state")[0])
+            np.testing.assert_array_equal(venv._x, venv._states())
     assert dones.all()  # the time limit; the twins restart with the new episodes
     omegas = np.array(omegas)
     lam = finite_time_lyapunov(x0, omegas, params=venv.params, steps_per_period=128)
