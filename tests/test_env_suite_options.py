@@ -18,6 +18,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import gear_env
 from gear_env import dynamics as dyn
 from gear_env import suite
+from gear_env._compat import NATIVE_VECTOR
 from gear_env.envs import _common as cm
 from gear_env.envs.helical_gear import HelicalGearEnv
 from gear_env.envs.vector import HelicalGearVectorEnv
@@ -225,6 +226,8 @@ def test_new_options_at_their_defaults_change_nothing():
     assert ra == rb
 
 
+@pytest.mark.skipif(not NATIVE_VECTOR, reason="HelicalGearVectorEnv needs Gymnasium's 1.x "
+                    "gymnasium.vector.VectorEnv (absent on 0.29)")
 @pytest.mark.parametrize("kwargs", [
     {"observe": "x13", "sensor_noise": 0.03, "rate_limit": 0.1, "omega0": (1.19, 1.23)},
     {"plant": PLANT, "omega0": (1.19, 1.23)},
