@@ -213,6 +213,8 @@ class Episode:
         omega0: (P,) nominal ω0 per period.
         delta_omega: (P,) the noise Δω_k.
         actions: (steps, act_dim).
+        params: The episode's ``ModelParams`` (``plant=`` draws included), which the
+            open-loop replay and the plot integrate.
     """
 
     seed: int
@@ -230,6 +232,7 @@ class Episode:
     omega0: np.ndarray
     delta_omega: np.ndarray
     actions: np.ndarray
+    params: Any = None
 
     @property
     def lyapunov(self) -> float:
@@ -416,6 +419,7 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
     u = env.unwrapped
     u.record_kpis = True
     obs, info = env.reset(seed=seed)
+    params = u.episode_params
     _reset_agent(agent, seed, info)
     twin = ClosedLoopTwin(env, agent)
     x0 = np.array(info["state"], dtype=np.float64)
@@ -452,8 +456,9 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
     if diverged:
         lam_open = lam_closed = math.nan
     else:
+        # The episode's own model: under ``plant=`` the drawn μ, ξ, f_at and stiffness.
         lam_open = finite_time_lyapunov(
-            x0, om, params=u.params, steps_per_period=int(u.steps_per_period),
+            x0, om, params=params, steps_per_period=int(u.steps_per_period),
             delta_xi=dxi if np.any(dxi > 0) else None,
         )
         lam_closed = twin.exponent
@@ -462,7 +467,7 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
         open_loop_lyapunov=float(lam_open), effort=float(np.mean(efforts)),
         dispersion=float(np.mean(disps)), diverged=diverged, kpis=kpis, x0=x0, omegas=om,
         delta_xi=dxi, omega0=np.concatenate(om0), delta_omega=np.concatenate(dom),
-        actions=np.array(actions),
+        actions=np.array(actions), params=params,
     )
 
 
@@ -661,7 +666,8 @@ def main(argv: list[str] | None = None) -> int:
                           progress=not args.no_progress and sys.stderr.isatty())
         if args.plot:
             u = env.unwrapped
-            plot_episode(result.per_episode[0], u.params, u.steps_per_period, args.plot,
+            ep0 = result.per_episode[0]
+            plot_episode(ep0, ep0.params or u.params, u.steps_per_period, args.plot,
                          title=f"{args.agent} at {env_kwargs or 'env defaults'}, seed {seed}")
     except ValueError as exc:
         print(f"agents.evaluate: error: {exc}", file=sys.stderr)

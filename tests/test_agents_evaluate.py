@@ -116,12 +116,20 @@ def _direct_closed_loop_exponent(env, agent, seed, steps, d0):
     return math.log(d / d0) / tau
 
 
-def test_closed_loop_equals_open_loop_for_a_constant_action():
-    env = gym.make(ENV_ID, warmup_periods=50, max_episode_steps=120)
+@pytest.mark.parametrize("env_id", [ENV_ID, "gear_env/Plant-test-v0"])
+def test_closed_loop_equals_open_loop_for_a_constant_action(env_id):
+    # Also under plant= draws: the open-loop replay must integrate the episode's model.
+    env = gym.make(env_id, warmup_periods=50, max_episode_steps=120)
     agent = make_controller("constant", EnvInfo.from_env(env), action=[-0.35])
     res = evaluate(agent, env=env, episodes=3, seed=1000)
+    # rel 1e-5 at the (regular) default point. In the strongly chaotic plant episodes
+    # (λ ≈ 0.05) the closed loop's separation d0 = 1e-5 (float32 observations) and the
+    # open loop's 1e-8 feel the backlash kink differently: measured 2e-3 and 7e-9 on the
+    # two episodes of seed 1000; a replay on the nominal model instead of the episode's
+    # drawn one differed by O(1) (regular 0.84 open loop against 0.0 closed).
+    rel = 1e-5 if env_id == ENV_ID else 5e-3
     for ep in res.per_episode:
-        assert ep.closed_loop_lyapunov == pytest.approx(ep.open_loop_lyapunov, rel=1e-5)
+        assert ep.closed_loop_lyapunov == pytest.approx(ep.open_loop_lyapunov, rel=rel)
     assert res.regular_fraction == res.open_loop_regular_fraction
 
 
