@@ -268,6 +268,14 @@ class ModelParams:
         direct = {}
         xi1, xi2, k1 = list(self.xi1), list(self.xi2), list(self.k1)
         for name, value in changes.items():
+            if name in ("xi1", "xi2", "k1"):
+                # Whole tuples replace the lists that scalar names (xi11, k21, ...) edit.
+                try:
+                    items = list(value)
+                except TypeError:
+                    raise ValueError(f"`{name}` must be a sequence of numbers, got {value!r}.") from None
+                {"xi1": xi1, "xi2": xi2, "k1": k1}[name][:] = items
+                continue
             if name in fields:
                 direct[name] = value
                 continue

@@ -77,3 +77,15 @@ def test_geometry_validation():
 def test_frozen():
     with pytest.raises(AttributeError):
         ModelParams().mu = 0.5  # type: ignore[misc]
+
+
+def test_replace_takes_whole_coefficient_tuples():
+    # replace(xi1=...) used to collide with the scalar-name lists (a raw TypeError).
+    p = ModelParams()
+    q = p.replace(xi1=tuple(2.0 * x for x in p.xi1), k1=p.k1, mu=0.1)
+    assert q.xi1 == tuple(2.0 * x for x in p.xi1) and q.k1 == p.k1 and q.mu == 0.1
+    assert q.replace(xi11=0.5).xi1[0] == 0.5
+    with pytest.raises(ValueError, match="xi1"):
+        p.replace(xi1=(1.0, 2.0))
+    with pytest.raises(ValueError, match="`xi2` must be a sequence"):
+        p.replace(xi2=3.0)
