@@ -608,8 +608,12 @@ def write_results_md(out: Path, results: Mapping[str, Any], timing: Mapping[str,
         "",
     ]
     if short:
-        lines += ["**Quick check: training budgets " + ", ".join(f"{a}={b}" for a, b in short.items())
-                  + " instead of the defaults; these are not the published numbers.**", ""]
+        defaults = results.get("default_budgets") or {}
+        lines += ["**Training budgets: " + ", ".join(
+            f"{a} {b:,} steps" + (f" (the yml default is {defaults[a]:,})" if a in defaults else "")
+            for a, b in short.items())
+            + ". They are below the defaults so that the whole grid runs on 2 cores; the scores "
+            "of the learned agents are those of these budgets.**", ""]
     lines += ["## Aggregate", "",
               "| agent | runs | IQM [95 % CI] | mean [95 % CI] | optimality gap [95 % CI] |",
               "|---|---|---|---|---|"]
