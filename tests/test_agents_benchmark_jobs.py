@@ -139,7 +139,7 @@ def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_se
     assert [j["train"]["steps"] for j in sac] == [2100, 2100]
     assert sac[0]["metrics"]["seed"] == sac[1]["metrics"]["seed"] == bm.HELD_OUT_SEED
     assert "sac" in local["aggregate"] and local["aggregate"]["sac"]["runs"] == 2
-    assert "Quick check: training budgets sac=2100" in (tmp_path / "ray" / "RESULTS.md").read_text()
+    assert "**Training budgets: sac 2,100 steps" in (tmp_path / "ray" / "RESULTS.md").read_text()
 
 
 @pytest.mark.parametrize(

@@ -105,6 +105,10 @@ def test_reproduce_quick(tmp_path):
     assert [int(g) for g in m.groups()] == [len(sweep), *counts]
     assert "Every run stayed finite with |x| ≤ 1e3." in text
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert len(pngs) == 20  # 18 + the two sensitivity figures (issue 13)
+    assert len(pngs) == 21  # 18 + the two sensitivity figures (issue 13) + the chaos map
+    # Section 9: the (ω, variance) map's rows agree with its saved data.
+    cm = np.load(tmp_path / "chaos_map_variance.npz")
+    assert cm["regime"].shape == (len(cm["values"]), len(cm["omega"]), cm["lyapunov"].shape[2])
+    assert "## 9. The (ω, variance) chaos map" in text and "| 0.00522 |" in text
     for name in pngs:
         assert f"]({name})" in text  # every figure is embedded
