@@ -9,6 +9,7 @@ import pytest
 from gymnasium.utils import seeding
 
 from gear_env import dynamics as dyn
+from gear_env._compat import NATIVE_VECTOR
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
 from gear_env.noise import draw_delta_omega
 
@@ -98,6 +99,8 @@ def test_ou_state_round_trip_and_deepcopy():
             assert np.array_equal(o1, o2) and r1 == r2
 
 
+@pytest.mark.skipif(not NATIVE_VECTOR, reason="HelicalGearVectorEnv needs Gymnasium's 1.x "
+                    "vector API (gymnasium.vector.VectorEnv), missing on 0.29")
 @pytest.mark.parametrize(("noise", "tau"), MODELS)
 def test_vector_env_equals_single_env(noise, tau):
     kw = {**_kw(noise, tau), "omega0": 1.2}  # no divergence, so no autoreset either

@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils import seeding
 
 from gear_env import dynamics as dyn
+from gear_env._compat import NATIVE_VECTOR
 from gear_env.envs.helical_gear import HelicalGearEnv
 from gear_env.envs.vector import HelicalGearVectorEnv
 from gear_env.noise import draw_delta_omega
@@ -60,6 +61,8 @@ def test_noise_with_plant_sensor_and_rate_limit_equals_a_resimulation(noise, tau
             np.testing.assert_array_equal(info["state"], x)
 
 
+@pytest.mark.skipif(not NATIVE_VECTOR, reason="HelicalGearVectorEnv needs Gymnasium's 1.x "
+                    "vector API (gymnasium.vector.VectorEnv), missing on 0.29")
 @pytest.mark.parametrize(("noise", "tau"), MODELS)
 def test_vector_env_and_state_round_trip_under_noise_and_suite_options(noise, tau):
     n, s = 3, 11
