@@ -6,6 +6,7 @@ The native vector env advances its sub-envs in SIMD blocks of ``dyn.LANES`` traj
 ``plant=`` with two stiffness modes gives two mesh tables, which a block never mixes;
 control="both" gives per-env Δξ (the per-lane coefficient loop), the defaults one
 shared row (the uniform loop); reward="lyapunov" adds the twins as more lanes.
+The env tests skip on Gymnasium 0.29 (no native vector env there, `gear_env._compat`).
 """
 
 from __future__ import annotations
@@ -13,10 +14,11 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import SyncVectorEnv
 
 import gear_env
 from gear_env import dynamics as dyn
+from gear_env._compat import HAS_AUTORESET_MODE, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
 from gear_env.envs import _common as cm
 
@@ -38,6 +40,8 @@ CONFIGS = {
                           "steps_per_period": 8, "reward": "lyapunov", "variance": 0.0522},
 }
 SIZES = (1, 3, 5, 6, 13)
+native_only = pytest.mark.skipif(
+    not NATIVE_VECTOR, reason="the native vector env needs Gymnasium's 1.x vector API")
 LIMIT = 5
 STEPS = 14
 
@@ -55,15 +59,18 @@ def _same_infos(got, want):
             _same(got[key], val, key)
 
 
+@native_only
 @pytest.mark.parametrize("n", SIZES)
 @pytest.mark.parametrize("name", list(CONFIGS))
 def test_simd_vector_env_equals_single_envs_bit_for_bit(name, n):
     kw = {**BASE, **CONFIGS[name]}
     native = HelicalGearVectorEnv(n, max_episode_steps=LIMIT, **kw)
     assert native._core.simd and native._core.parallel
+    # NEXT_STEP: the native env's default and SyncVectorEnv's (its only mode before 1.1).
+    sync_kw = {"autoreset_mode": AutoresetMode.NEXT_STEP} if HAS_AUTORESET_MODE else {}
     sync = SyncVectorEnv(
         [lambda: gym.make(gear_env.ENV_ID, max_episode_steps=LIMIT, **kw) for _ in range(n)],
-        autoreset_mode=AutoresetMode.NEXT_STEP,
+        **sync_kw,
     )
     obs, info = native.reset(seed=40)
     want_obs, want_info = sync.reset(seed=40)
@@ -90,6 +97,7 @@ def test_simd_vector_env_equals_single_envs_bit_for_bit(name, n):
         assert tables == {0, 1}  # blocks were built from two mesh tables
 
 
+@native_only
 @pytest.mark.parametrize("name", ["iid-period, plant, lyapunov, both", "iid-step, plant"])
 def test_simd_step_equals_scalar_parallel_step(name):
     """The same batch through step_parallel (SIMD) and step_parallel_scalar: same bits."""
@@ -109,6 +117,7 @@ def test_simd_step_equals_scalar_parallel_step(name):
         _same(getattr(envs[0].get_state(), field), getattr(envs[1].get_state(), field), field)
 
 
+@native_only
 def test_kpi_recording_steps_equal_the_single_env():
     """record_kpis (the scalar per-step KPI path inside step_parallel) == the single env."""
     kw = {**BASE, "plant": PLANT}
