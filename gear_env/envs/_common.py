@@ -1491,6 +1491,17 @@ class Core:
         return plant_params(self.params, float(mu), float(scale), float(f_at),
                             self.cfg.stiffness_modes[int(row)])
 
+    def install(self, state: EnvState) -> None:
+        """Continue from ``state`` (copied in), the ``set_state`` of both envs.
+
+        Raises:
+            ValueError: If ``state`` is not an EnvState of this core's layout.
+        """
+        if not isinstance(state, EnvState):
+            raise ValueError(f"`state` must be an EnvState, got {type(state).__name__}.")
+        self.state.check_like(state)
+        self.state = state.copy()
+
     def kpis(self, i: int = 0) -> dict[str, float]:
         """The physical KPIs of env i's controlled periods so far (NaN before any).
 

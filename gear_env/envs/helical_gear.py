@@ -366,10 +366,7 @@ class HelicalGearEnv(gym.Env):
         Raises:
             ValueError: If ``state`` is not an EnvState of this env's layout.
         """
-        if not isinstance(state, cm.EnvState):
-            raise ValueError(f"`state` must be an EnvState, got {type(state).__name__}.")
-        self._core.state.check_like(state)
-        self._core.state = state.copy()
+        self._core.install(state)
         if state.started[0]:
             self._np_random = self._core.state.rng[0]
 

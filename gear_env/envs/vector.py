@@ -1,7 +1,9 @@
 """Native vector env: N helical gears stepped in one parallel region per step.
 
-Each step is one parallel region: the shared step core ``_common.step_parallel`` (numba
-``prange`` over the envs of `_common._step_env`, the same function the single env runs).
+Each step is one parallel region, the shared step core ``_common.step_parallel``: numba
+``prange`` over SIMD blocks of ``gear_env.dynamics.LANES`` envs (grouped by mesh table),
+each running its envs' ``_common._step_pre``, the SIMD kernel on the block's lanes, and
+``_common._step_post`` (the per-env halves of the single env's `_common._step_env`).
 
 It needs Gymnasium's 1.x vector API (``gear_env._compat.NATIVE_VECTOR``); on Gymnasium
 0.29 the module imports but constructing the env raises, naming the fallback
@@ -36,12 +38,13 @@ _STEP_MASK_KEYS = tuple(
 class HelicalGearVectorEnv(VectorEnv):
     """``num_envs`` independent :class:`~gear_env.envs.helical_gear.HelicalGearEnv` copies.
 
-    A step is **one** parallel region (numba ``prange`` over the envs, `_common.step_parallel`)
-    that runs, per env, the action mapping and noise, the kernel's per-env map
-    ``gear_env.dynamics.advance_nb`` and the window/dispersion/observation/reward
-    update. Only the episode sampling at reset (whose warm-up is one
-    ``gear_env.dynamics.advance_batch`` call) and the rare refill of a sub-env's noise
-    block loop over sub-envs in Python.
+    A step is **one** parallel region (`_common.step_parallel`, numba ``prange`` over SIMD
+    blocks of envs) that runs, per env, the action mapping and noise (`_common._step_pre`),
+    the SIMD kernel on the block's lanes (bit-identical to the single env's scalar kernel),
+    and the window/dispersion/observation/reward update (`_common._step_post`). With KPI
+    recording on (evaluation) it runs the scalar per-env step instead. Only the episode
+    sampling at reset (its warm-up runs in SIMD blocks too) and the rare refill of a
+    sub-env's noise block loop over sub-envs in Python.
 
     Sub-env ``i`` has its own generator. ``reset(seed=s)`` seeds it with ``s + i``, as
     Gymnasium's ``SyncVectorEnv`` does, so sub-env ``i`` reproduces bit for bit a single
@@ -211,10 +214,7 @@ class HelicalGearVectorEnv(VectorEnv):
         Raises:
             ValueError: If ``state`` is not an EnvState of this env's layout.
         """
-        if not isinstance(state, cm.EnvState):
-            raise ValueError(f"`state` must be an EnvState, got {type(state).__name__}.")
-        self._core.state.check_like(state)
-        self._core.state = state.copy()
+        self._core.install(state)
         self._autoreset[:] = False
         self._autoreset_any = False
 
