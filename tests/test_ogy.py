@@ -35,7 +35,7 @@ def design():
 
 
 def test_gain_is_the_classic_ogy_formula_for_a_period_one_saddle():
-    from tests.test_upo import SEED_P1
+    from test_upo import SEED_P1  # tests/ is on sys.path (pytest prepend import mode)
 
     o = upo.find_periodic_orbit(SEED_P1, OMEGA, 1)
     b = np.asarray(o.d_omega[0]) * OMEGA * 0.05  # ∂F/∂a: Ω = ω0 (1 + 0.05 a)
