@@ -63,6 +63,7 @@ import numpy as np
 from agents._common import DEFAULT_ENV_ID, HELD_OUT_SEED, make_env, parse_env_kwargs
 from agents.controllers import CONTROLLER_NAMES, EnvInfo, make_controller
 from gear_env import _validate as v
+from gear_env.analysis.plotting import pyplot, save_figure
 
 # Env keywords that define a model's observation and action; an ``sb3:DIR`` agent is
 # evaluated with its training values of these unless ``--env-kwargs`` says otherwise.
@@ -574,10 +575,7 @@ def plot_episode(episode: Episode, params, steps_per_period: int, path, *, title
     Returns:
         The path written.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     free_om = episode.omega0 + episode.delta_omega
     zero = np.zeros_like(free_om)
@@ -603,10 +601,7 @@ def plot_episode(episode: Episode, params, steps_per_period: int, path, *, title
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return Path(path)
+    return save_figure(fig, path, 90, make_parent=True)
 
 
 def build_parser():

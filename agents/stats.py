@@ -30,6 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from gear_env.analysis.plotting import pyplot, save_figure
+
 #: Bootstrap replicates: the CI endpoints move by < 0.005 between seeds at 2000 on
 #: 5 runs × 20 tasks (rliable's own default is 50000, for the paper's figures).
 DEFAULT_REPS = 2000
@@ -165,10 +167,7 @@ def probability_of_improvement(scores: Mapping[str, Any], pairs: Sequence[tuple[
 
 def plot_intervals(agg: Mapping[str, Mapping[str, Any]], path) -> Path:
     """Three panels (IQM, mean, optimality gap): point estimate and 95 % CI per agent."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     names = list(agg)
     fig, axes = plt.subplots(1, 3, figsize=(11, 0.45 * len(names) + 1.5), sharey=True)
@@ -184,18 +183,12 @@ def plot_intervals(agg: Mapping[str, Mapping[str, Any]], path) -> Path:
     axes[0].set_yticks(range(len(names)), names)
     fig.suptitle("aggregate scores, 95 % stratified-bootstrap CIs (rliable)", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 90)
 
 
 def plot_profiles(profiles: Mapping[str, Mapping[str, list]], path) -> Path:
     """Performance profiles: fraction of runs with score > τ against τ, with bands."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6.5, 4))
     for i, (name, p) in enumerate(profiles.items()):
@@ -206,18 +199,12 @@ def plot_profiles(profiles: Mapping[str, Mapping[str, list]], path) -> Path:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 90)
 
 
 def plot_improvement(poi: Mapping[str, Mapping[str, Any]], path) -> Path:
     """Probability of improvement P(X > Y) per pair, with 95 % CIs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     keys = list(poi)
     fig, ax = plt.subplots(figsize=(6.5, 0.45 * len(keys) + 1.5))
@@ -230,7 +217,4 @@ def plot_improvement(poi: Mapping[str, Mapping[str, Any]], path) -> Path:
     ax.set_xlim(0, 1)
     ax.set_xlabel("probability of improvement")
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 90)

@@ -37,6 +37,7 @@ import numpy as np
 from gear_env import _validate as v
 from gear_env._validate import DivergenceError
 from gear_env.analysis import regime as _regime
+from gear_env.analysis.plotting import pyplot, save_figure
 from gear_env.noise import check_noise
 from gear_env.params import ModelParams
 
@@ -320,10 +321,7 @@ def map_figure(cmap: ChaosMap, path, *, title: str | None = None) -> Path:
 
     On a variance map the paper's three variances are drawn as dashed lines.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     ok = ~cmap.diverged
     n_ok = ok.sum(axis=2)
@@ -359,11 +357,7 @@ def map_figure(cmap: ChaosMap, path, *, title: str | None = None) -> Path:
                  f"{o.get('transient')} + {o.get('n_periods')} periods, N = {o.get('steps_per_period')}",
                  fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 100, make_parent=True)
 
 
 def _linspace(lo_name, lo, hi_name, hi, num_name, num, *, positive: bool) -> np.ndarray:

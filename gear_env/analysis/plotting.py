@@ -14,7 +14,8 @@ _LABELS = {0: "$x_1$ (gear 1, friction direction)", 12: "$x_{13}$ (mesh displace
            13: "$x_{14}$ (mesh velocity)"}
 
 
-def _pyplot():
+def pyplot():
+    """``matplotlib.pyplot`` on the non-interactive Agg backend (one sentence if missing)."""
     try:
         import matplotlib
     except ImportError:
@@ -35,8 +36,11 @@ def _min_span(ax, x, y, span: float = 0.05) -> None:
             setter(mid - span, mid + span)
 
 
-def _save(fig, path, dpi: int) -> Path:
+def save_figure(fig, path, dpi: int, *, make_parent: bool = False) -> Path:
+    """Write ``fig`` to ``path`` and close it; an unwritable path is one sentence (ValueError)."""
     path = Path(path)
+    if make_parent:
+        path.parent.mkdir(parents=True, exist_ok=True)
     try:
         fig.savefig(path, dpi=dpi)
     except OSError as exc:
@@ -58,7 +62,7 @@ def bifurcation_figure(result, path, *, coords=(dyn.X1, dyn.X13), title: str | N
     Returns:
         The path written (PNG).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(coords), 1, figsize=(8, 2.6 * len(coords)), sharex=True,
                              squeeze=False)
     vals = result.values
@@ -79,7 +83,7 @@ def bifurcation_figure(result, path, *, coords=(dyn.X1, dyn.X13), title: str | N
         title = f"Bifurcation diagram, variance {result.variance:g}"
     axes[0, 0].set_title(title)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_figure(fig, path, dpi)
 
 
 def timeseries_figure(ts, path, *, title: str | None = None, history_periods: int = 20,
@@ -89,7 +93,7 @@ def timeseries_figure(ts, path, *, title: str | None = None, history_periods: in
     Returns:
         The path written (PNG).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(2, 2, figsize=(9, 6.5))
     n = ts.steps_per_period
     last = min(ts.states.shape[0], history_periods * n + 1)
@@ -117,7 +121,7 @@ def timeseries_figure(ts, path, *, title: str | None = None, history_periods: in
         title = f"ω = {ts.omega:g}, variance {ts.variance:g}"
     fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_figure(fig, path, dpi)
 
 
 def poincare_grid_figure(sections, labels, path, *, title: str = "", dpi: int = 100) -> Path:
@@ -126,7 +130,7 @@ def poincare_grid_figure(sections, labels, path, *, title: str = "", dpi: int = 
     Returns:
         The path written (PNG).
     """
-    plt = _pyplot()
+    plt = pyplot()
     n = len(sections)
     fig, axes = plt.subplots(1, n, figsize=(3.2 * n, 3.2), squeeze=False)
     for ax, s, lab in zip(axes[0], sections, labels, strict=True):
@@ -138,7 +142,7 @@ def poincare_grid_figure(sections, labels, path, *, title: str = "", dpi: int = 
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_figure(fig, path, dpi)
 
 
 def lyapunov_figure(omegas, curves, path, *, tol: float, title: str = "", dpi: int = 100) -> Path:
@@ -147,7 +151,7 @@ def lyapunov_figure(omegas, curves, path, *, tol: float, title: str = "", dpi: i
     Returns:
         The path written (PNG).
     """
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(8, 3.4))
     for label, lam in curves.items():
         ax.plot(omegas, lam, lw=0.9, marker=".", ms=3, label=label)
@@ -159,4 +163,4 @@ def lyapunov_figure(omegas, curves, path, *, tol: float, title: str = "", dpi: i
     if title:
         ax.set_title(title)
     fig.tight_layout()
-    return _save(fig, path, dpi)
+    return save_figure(fig, path, dpi)

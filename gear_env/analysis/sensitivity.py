@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from gear_env.analysis import regime as reg
+from gear_env.analysis.plotting import pyplot, save_figure
 from gear_env.params import COUPLING_MODES, FRICTION_MODES, STIFFNESS_MODES, ModelParams
 
 _CACHE_VERSION = 1
@@ -385,10 +386,7 @@ def n_units(n_variances: int) -> int:
 
 def lyapunov_figure(study: StudyResult, path, paper_onset: float):
     """Deterministic λ(ω) of the 12 readings: coupling × friction panels, two stiffnesses."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, 3, figsize=(14, 7), sharex=True, sharey=True)
     for r in study.readings:
@@ -409,17 +407,12 @@ def lyapunov_figure(study: StudyResult, path, paper_onset: float):
     fig.suptitle("Deterministic largest Lyapunov exponent under each reading "
                  "(dotted: λ = 1e-3 and the paper's onset 1.069)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 110)
 
 
 def onset_figure(study: StudyResult, path, paper_onset: dict):
     """Onset (λ criterion) against variance for every row, with the paper's table."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     variances = sorted(v for v in paper_onset if v > 0)
     xs = np.arange(len(variances) + 1)
@@ -441,6 +434,4 @@ def onset_figure(study: StudyResult, path, paper_onset: dict):
     ax.legend(fontsize=7.5, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_title("Chaos onset by the Lyapunov criterion: every reading and noise model")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 110)
