@@ -1269,6 +1269,33 @@ class EnvState:
                 )
 
 
+class CoreAccess:
+    """What the single and the vector env expose of their :class:`Core` (``self._core``)."""
+
+    _core: Core
+
+    @property
+    def tables(self) -> np.ndarray:
+        """The mesh tables the episodes may use, (n_tables, 2N+1, 4); see EnvState."""
+        return self._core.tables
+
+    @property
+    def record_kpis(self) -> bool:
+        """Whether steps accumulate the physical KPIs (`kpis`); off by default (speed)."""
+        return self._core.record_kpis
+
+    @record_kpis.setter
+    def record_kpis(self, on: bool) -> None:
+        self._core.record_kpis = bool(on)
+
+    def get_state(self) -> EnvState:
+        """A deep copy of everything that fixes the future of the env's episodes.
+
+        The single env's state is a batch of one, the vector env's the whole batch.
+        """
+        return self._core.state.copy()
+
+
 class Core:
     """The Python side of the step core over one :class:`EnvState` batch.
 

@@ -15,7 +15,7 @@ from gear_env.envs import _common as cm
 from gear_env.envs._common import EnvConfig
 
 
-class HelicalGearEnv(gym.Env):
+class HelicalGearEnv(cm.CoreAccess, gym.Env):
     r"""A helical gear pair with backlash, friction and a randomly disturbed mesh frequency.
 
     ## Description
@@ -330,23 +330,9 @@ class HelicalGearEnv(gym.Env):
         return float(self._core.state.variance[0])
 
     @property
-    def tables(self) -> np.ndarray:
-        """The mesh tables the episodes may use, (n_tables, 2N+1, 4); see EnvState."""
-        return self._core.tables
-
-    @property
     def episode_params(self) -> cm.ModelParams:
         """The current episode's model (the ``plant=`` draws; hidden from the agent)."""
         return self._core.episode_params(0)
-
-    @property
-    def record_kpis(self) -> bool:
-        """Whether steps accumulate the physical KPIs (`kpis`); off by default (speed)."""
-        return self._core.record_kpis
-
-    @record_kpis.setter
-    def record_kpis(self, on: bool) -> None:
-        self._core.record_kpis = bool(on)
 
     def kpis(self) -> dict[str, float]:
         """The physical KPIs of the periods stepped since reset while ``record_kpis``.
@@ -355,10 +341,6 @@ class HelicalGearEnv(gym.Env):
         :meth:`gear_env.envs._common.Core.kpis`.
         """
         return self._core.kpis(0)
-
-    def get_state(self) -> cm.EnvState:
-        """A deep copy of everything that fixes this episode's future (a batch of one)."""
-        return self._core.state.copy()
 
     def set_state(self, state: cm.EnvState) -> None:
         """Continue from ``state`` (copied); the generator becomes the state's own.

@@ -35,7 +35,7 @@ _STEP_MASK_KEYS = tuple(
 )
 
 
-class HelicalGearVectorEnv(VectorEnv):
+class HelicalGearVectorEnv(cm.CoreAccess, VectorEnv):
     """``num_envs`` independent :class:`~gear_env.envs.helical_gear.HelicalGearEnv` copies.
 
     A step is **one** parallel region (`_common.step_parallel`, numba ``prange`` over SIMD
@@ -186,27 +186,9 @@ class HelicalGearVectorEnv(VectorEnv):
         """The seeds of the sub-envs' generators (None before the first reset)."""
         return tuple(self._rng_seeds)
 
-    @property
-    def tables(self) -> np.ndarray:
-        """The mesh tables the episodes may use, (n_tables, 2N+1, 4); see EnvState."""
-        return self._core.tables
-
-    @property
-    def record_kpis(self) -> bool:
-        """Whether steps accumulate the physical KPIs (`kpis`); off by default (speed)."""
-        return self._core.record_kpis
-
-    @record_kpis.setter
-    def record_kpis(self, on: bool) -> None:
-        self._core.record_kpis = bool(on)
-
     def kpis(self, i: int) -> dict[str, float]:
         """The physical KPIs of sub-env ``i`` since its reset (see ``Core.kpis``)."""
         return self._core.kpis(int(i))
-
-    def get_state(self) -> cm.EnvState:
-        """A deep copy of everything that fixes the sub-envs' futures (the batch)."""
-        return self._core.state.copy()
 
     def set_state(self, state: cm.EnvState) -> None:
         """Continue from ``state`` (copied); pending autoresets are cleared.
