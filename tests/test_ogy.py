@@ -88,27 +88,14 @@ def test_ogy_captures_the_orbit_with_a_negative_closed_loop_exponent(design):
     env = _env()
     u = env.unwrapped
     info = EnvInfo.from_env(env)
-    obs, _ = env.reset(seed=3)
-    twin = copy.deepcopy(u)  # same noise stream; OGY on the twin acts on the twin's state
-    d0 = 1e-8
-    _set_x(twin, _x(u) + d0 / math.sqrt(14))
-    ctl, ctl_t = OGY(info, env=env), OGY(info, state_fn=lambda: twin.state)
-    obs_t = obs.copy()
-    x_free = u.state
-    sum_log, tau, effort, active, dists = 0.0, 0.0, [], [], []
-    for _ in range(128):
-        a, _ = ctl.predict(obs)
-        a_t, _ = ctl_t.predict(obs_t)
-        obs, _, _, _, inf = env.step(a)
-        obs_t, *_ = twin.step(a_t)
-        d = _x(twin) - _x(u)
-        sum_log += math.log(np.linalg.norm(d) / d0)
-        _set_x(twin, _x(u) + d * (d0 / np.linalg.norm(d)))
-        tau += 2 * math.pi / float(inf["mesh_frequencies"][0])
-        effort.append(inf["effort"])
+    active, dists = [], []
+
+    def record(ctl, inf):
         active.append(ctl.active)
         dists.append(design.kick(u.state)[1])
-    assert sum_log / tau < 0.0  # the closed loop is contracting
+
+    lam, effort, inf, x_free = _closed_loop_run(env, 128, 3, on_step=record)
+    assert lam < 0.0  # the closed loop is contracting
     # Held on the period-4 orbit: D is 0.1 - 0.3 for the chaos; the residual decays with
     # the slowest stable multiplier 0.943 per 4 periods.
     assert all(active[-64:]) and inf["dispersion"] < 1e-4
@@ -122,7 +109,7 @@ def test_ogy_captures_the_orbit_with_a_negative_closed_loop_exponent(design):
     # the whole distribution).
     kind, value, _ = static_design(info, OMEGA, 0.0, n_seeds=1)
     assert kind == "frequency" and value != 0.0
-    assert np.mean(effort) < 0.2 * value**2
+    assert effort < 0.2 * value**2
 
 
 def test_agent_ogy_through_agents_evaluate_cli(capsys):
@@ -171,11 +158,16 @@ def test_damping_ogy_only_adds_damping():
     assert kicks > 0
 
 
-def _closed_loop_exponent(env, steps, seed, **ogy):
-    """Benettin exponent of the closed loop: a twin env with its own OGY, same noise."""
+def _closed_loop_run(env, steps, seed, on_step=None, **ogy):
+    """Benettin exponent of the closed loop: a twin env with its own OGY, same noise.
+
+    Returns ``(λ, mean effort, the last step's info, the state at reset)``; ``on_step(ctl,
+    info)`` sees the main controller after every step.
+    """
     u = env.unwrapped
     info = EnvInfo.from_env(env)
     obs, _ = env.reset(seed=seed)
+    x_free = u.state
     twin = copy.deepcopy(u)
     d0 = 1e-8
     _set_x(twin, _x(u) + d0 / math.sqrt(14))
@@ -193,7 +185,15 @@ def _closed_loop_exponent(env, steps, seed, **ogy):
         _set_x(twin, _x(u) + d * (d0 / np.linalg.norm(d)))
         tau += 2 * math.pi / float(inf["mesh_frequencies"][0])
         effort.append(inf["effort"])
-    return sum_log / tau, float(np.mean(effort))
+        if on_step is not None:
+            on_step(ctl, inf)
+    return sum_log / tau, float(np.mean(effort)), inf, x_free
+
+
+def _closed_loop_exponent(env, steps, seed, **ogy):
+    """``(λ, mean effort)`` of `_closed_loop_run`."""
+    lam, effort, _, _ = _closed_loop_run(env, steps, seed, **ogy)
+    return lam, effort
 
 
 def test_lqr_gains_stabilise_the_linearised_orbit(design):
