@@ -14,7 +14,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import gear_env
 from gear_env.envs import HelicalGearEnv
-from gear_env.envs import _common as cm
+from gear_env.envs.config import OBS_CENTER, OBS_SCALE
 
 CONTROLS = ("frequency", "damping", "both")
 # Short episodes keep the checkers fast; the physics is the same as the defaults.
@@ -104,8 +104,8 @@ def test_observation_layout_matches_documented_scaling():
         obs, _, _, _, info = env.step(a)
         states.append(env.unwrapped.state)
     last4 = np.array(states[-4:])
-    expect_x13 = np.clip((last4[:, 12] - cm.OBS_CENTER[0]) / cm.OBS_SCALE[0], -5, 5)
-    expect_x14 = np.clip((last4[:, 13] - cm.OBS_CENTER[1]) / cm.OBS_SCALE[1], -5, 5)
+    expect_x13 = np.clip((last4[:, 12] - OBS_CENTER[0]) / OBS_SCALE[0], -5, 5)
+    expect_x14 = np.clip((last4[:, 13] - OBS_CENTER[1]) / OBS_SCALE[1], -5, 5)
     np.testing.assert_array_equal(obs[0:8:2], expect_x13.astype(np.float32))
     np.testing.assert_array_equal(obs[1:8:2], expect_x14.astype(np.float32))
     np.testing.assert_array_equal(obs[8:10], np.array([0.3, -0.2], dtype=np.float32))

@@ -9,7 +9,7 @@ from gymnasium.utils import seeding
 from gear_env import dynamics as dyn
 from gear_env.analysis.indicators import best_period, dispersion
 from gear_env.envs import HelicalGearEnv
-from gear_env.envs import _common as cm
+from gear_env.envs.config import HINT_REL_TOL, HINT_TOL
 from gear_env.noise import draw_delta_omega
 
 
@@ -134,7 +134,7 @@ def test_period_is_analysis_best_period(omega0, variance):
             window = np.array(pts[-32:])
             d = dispersion(window)
             assert info["dispersion"] == d
-            p = best_period(window, tol=cm.HINT_TOL, rel_tol=cm.HINT_REL_TOL) if d <= cm.HINT_TOL else None
+            p = best_period(window, tol=HINT_TOL, rel_tol=HINT_REL_TOL) if d <= HINT_TOL else None
             assert info["period"] == (p or 0)
 
 
@@ -148,7 +148,7 @@ def test_periodic_operating_point_reads_periodic():
 
 def test_divergence_terminates_with_finite_observation():
     # Ω_k pushed by Δω below 0.40 with 8 RK4 steps per period: h Ω_n > 2.8, RK4 is
-    # unstable (ω0 = 0.42 itself is accepted: _common.omega_min(8) = 0.40).
+    # unstable (ω0 = 0.42 itself is accepted: config.omega_min(8) = 0.40).
     env = HelicalGearEnv(omega0=0.42, variance=0.0522, steps_per_period=8, warmup_periods=1,
                          effort_weight=0.5)
     env.reset(seed=0)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from gear_env import dynamics as dyn
 from gear_env.envs import HelicalGearEnv
-from gear_env.envs import _common as cm
+from gear_env.envs.config import DIVERGENCE_LIMIT, OBS_CENTER, OBS_SCALE, OMEGA0_MAX, POINT_BOUND, omega_min
 
 VARIANCES = (0.0, 0.000522, 0.00522, 0.0522)  # the paper's levels and no noise
 
@@ -44,8 +44,8 @@ env_kwargs = st.fixed_dictionaries(
        actions=st.lists(st.lists(st.floats(-10.0, 10.0), min_size=2, max_size=2),
                         min_size=1, max_size=25))
 def test_observations_stay_in_space_and_equal_a_resimulation(kw, seed, actions):
-    lo = cm.omega_min(kw["steps_per_period"])
-    span = cm.OMEGA0_MAX - lo
+    lo = omega_min(kw["steps_per_period"])
+    span = OMEGA0_MAX - lo
     w = kw["omega0"]
     kw = {**kw, "omega0": (lo + span * w[0], lo + span * w[1]) if isinstance(w, tuple)
           else lo + span * w}
@@ -69,13 +69,13 @@ def test_observations_stay_in_space_and_equal_a_resimulation(kw, seed, actions):
         x = pts[-1]
         np.testing.assert_array_equal(x, info["state"])
         x13, x14 = (np.nan_to_num(x[12], nan=np.inf), np.nan_to_num(x[13], nan=np.inf))
-        want = np.clip([(x13 - cm.OBS_CENTER[0]) / cm.OBS_SCALE[0],
-                        (x14 - cm.OBS_CENTER[1]) / cm.OBS_SCALE[1]],
-                       -cm.POINT_BOUND, cm.POINT_BOUND).astype(np.float32)
+        want = np.clip([(x13 - OBS_CENTER[0]) / OBS_SCALE[0],
+                        (x14 - OBS_CENTER[1]) / OBS_SCALE[1]],
+                       -POINT_BOUND, POINT_BOUND).astype(np.float32)
         if np.isnan(x[12]) or np.isnan(x[13]):
-            want = np.where(np.isnan(x[12:14]), np.float32(cm.POINT_BOUND), want)
+            want = np.where(np.isnan(x[12:14]), np.float32(POINT_BOUND), want)
         np.testing.assert_array_equal(obs[2 * k - 2 : 2 * k], want)
-        assert info["diverged"] == (not np.all(np.abs(pts) <= cm.DIVERGENCE_LIMIT))
+        assert info["diverged"] == (not np.all(np.abs(pts) <= DIVERGENCE_LIMIT))
         assert reward <= 0.0 and not truncated
         if terminated:
             break

@@ -13,7 +13,7 @@ import gear_env  # noqa: F401
 from gear_env import dynamics as dyn
 from gear_env._compat import NATIVE_VECTOR
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
-from gear_env.envs import _common as cm
+from gear_env.envs.config import DIVERGENCE_LIMIT, OMEGA0_MAX, omega_min
 
 FAST = {"warmup_periods": 20}
 
@@ -167,19 +167,19 @@ def test_the_lowest_accepted_omega0_does_not_diverge_without_noise():
     # The bound comes from RK4's stability on the fastest mode: just above it the
     # warm-up stays finite, 25 % below it the kernel's map blows up.
     for n in (8, 32):
-        w = cm.omega_min(n) * 1.01
+        w = omega_min(n) * 1.01
         env = HelicalGearEnv(omega0=w, variance=0.0, steps_per_period=n, warmup_periods=100)
         _, info = env.reset(seed=0)
         assert not info["diverged"]
         # 25 % below the bound the kernel's map blows up within 100 periods.
-        x = dyn.period_map(np.zeros(14), np.full(100, 0.75 * cm.omega_min(n)),
+        x = dyn.period_map(np.zeros(14), np.full(100, 0.75 * omega_min(n)),
                            steps_per_period=n)
-        assert not np.all(np.abs(x) <= cm.DIVERGENCE_LIMIT)
+        assert not np.all(np.abs(x) <= DIVERGENCE_LIMIT)
 
 
 def test_omega0_observation_is_one_to_one_on_the_accepted_range():
     seen = []
-    for w in (cm.omega_min(128), 1.0, 1.5, cm.OMEGA0_MAX):
+    for w in (omega_min(128), 1.0, 1.5, OMEGA0_MAX):
         obs, _ = HelicalGearEnv(omega0=w, variance=0.0, **FAST).reset(seed=0)
         seen.append(obs[2 * 8 + 1])
     assert np.all(np.diff(seen) > 0) and -1.0 <= seen[0] and seen[-1] <= 1.0

@@ -19,7 +19,7 @@ import gear_env
 from gear_env import dynamics as dyn
 from gear_env import suite
 from gear_env._compat import NATIVE_VECTOR
-from gear_env.envs import _common as cm
+from gear_env.envs.config import OBS_CENTER, OBS_SCALE
 from gear_env.envs.helical_gear import HelicalGearEnv
 from gear_env.envs.vector import HelicalGearVectorEnv
 from gear_env.params import ModelParams
@@ -155,8 +155,8 @@ def test_x13_observation_is_the_state_x13_scaled_plus_sensor_noise():
         obs, _, _, _, info = env.step(np.array([0.3]))
         xs.append(info["state"][12])
     s = env.get_state()
-    clean = (np.array(xs[-k:]) - cm.OBS_CENTER[0]) / cm.OBS_SCALE[0]
-    np.testing.assert_allclose(obs[:k], clean + s.snoise[0] / cm.OBS_SCALE[0], atol=1e-6)
+    clean = (np.array(xs[-k:]) - OBS_CENTER[0]) / OBS_SCALE[0]
+    np.testing.assert_allclose(obs[:k], clean + s.snoise[0] / OBS_SCALE[0], atol=1e-6)
     assert np.all(s.snoise[0] != 0.0) and np.all(np.abs(s.snoise[0]) < 5 * 0.05)
     assert obs[k] == pytest.approx(0.3) and obs[k + 1] == pytest.approx(0.2)
 
@@ -173,7 +173,7 @@ def test_sensor_noise_is_a_separate_stream_and_white():
         # The plant's future does not depend on the sensor noise level.
         np.testing.assert_array_equal(iq["state"], inn["state"])
         diffs.append(on[7] - oq[7])  # the newest reading
-    d = np.array(diffs) * cm.OBS_SCALE[0]
+    d = np.array(diffs) * OBS_SCALE[0]
     assert abs(d.std() - 0.1) < 0.02 and abs(d.mean()) < 0.03
     assert abs(np.corrcoef(d[:-1], d[1:])[0, 1]) < 0.2
 

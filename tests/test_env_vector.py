@@ -14,7 +14,7 @@ from gymnasium.vector import SyncVectorEnv
 import gear_env
 from gear_env._compat import HAS_AUTORESET_MODE, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
-from gear_env.envs import _common as cm
+from gear_env.envs import step as step_core
 from gear_env.envs.sb3 import GearDummyVecEnv, GearSB3VecEnv, make_sb3_vec_env
 
 native_only = pytest.mark.skipif(
@@ -117,7 +117,7 @@ def test_vector_step_is_one_fused_parallel_call(monkeypatch):
     # kernel's per-env map dyn.advance_nb; never N Python-level kernel calls. The single
     # env runs the same per-env function through the serial loop.
     calls = []
-    real = cm.step_parallel
+    real = step_core.step_parallel
 
     def counting(run, *args):
         calls.append(int(run.sum()))  # sub-envs stepped in this call
@@ -126,14 +126,14 @@ def test_vector_step_is_one_fused_parallel_call(monkeypatch):
     def no_batch(*args):
         pytest.fail("step called dyn.advance_batch; the kernel runs inside the step core")
 
-    monkeypatch.setattr(cm, "step_parallel", counting)
+    monkeypatch.setattr(step_core, "step_parallel", counting)
     native = HelicalGearVectorEnv(8, warmup_periods=5)
     native.reset(seed=0)
-    monkeypatch.setattr(cm.dyn, "advance_batch", no_batch)
+    monkeypatch.setattr(step_core.dyn, "advance_batch", no_batch)
     native.step(np.zeros((8, 1)))
     assert calls == [8]
     assert real.targetoptions["parallel"]
-    assert not cm.step_serial.targetoptions.get("parallel", False)
+    assert not step_core.step_serial.targetoptions.get("parallel", False)
 
 
 @native_only

@@ -1,8 +1,8 @@
 """The vector env's SIMD step (issue 12): every sub-env bit-identical to the scalar path.
 
 The native vector env advances its sub-envs in SIMD blocks of ``dyn.LANES`` trajectories
-(`_common.step_parallel`), the single env one trajectory at a time on the scalar kernel
-(`_common.step_serial`). Batch sizes that are no multiple of LANES pad their last block;
+(`step.step_parallel`), the single env one trajectory at a time on the scalar kernel
+(`step.step_serial`). Batch sizes that are no multiple of LANES pad their last block;
 ``plant=`` with two stiffness modes gives two mesh tables, which a block never mixes;
 control="both" gives per-env Δξ (the per-lane coefficient loop), the defaults one
 shared row (the uniform loop); reward="lyapunov" adds the twins as more lanes.
@@ -20,7 +20,7 @@ import gear_env
 from gear_env import dynamics as dyn
 from gear_env._compat import HAS_AUTORESET_MODE, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
-from gear_env.envs import _common as cm
+from gear_env.envs.step import _simd_blocks
 
 # Short episodes (autoresets within the test), two periods per step, a small N.
 BASE = {"periods_per_step": 2, "warmup_periods": 6, "steps_per_period": 32,
@@ -144,7 +144,7 @@ def test_simd_blocks_cover_each_trajectory_once_and_never_mix_tables(twin):
     n, n_tabs = 37, 3
     go = rng.random(n) < 0.7
     tab_index = rng.integers(n_tabs, size=n)
-    traj, blocks = cm._simd_blocks(go, tab_index, n_tabs, twin)
+    traj, blocks = _simd_blocks(go, tab_index, n_tabs, twin)
     seen = []
     for start, n_live in blocks:
         assert 1 <= n_live <= dyn.LANES

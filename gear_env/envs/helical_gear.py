@@ -11,11 +11,14 @@ from gymnasium.error import ResetNeeded
 
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
-from gear_env.envs import _common as cm
-from gear_env.envs._common import EnvConfig
+from gear_env.envs.config import EnvConfig
+from gear_env.envs.episodes import chaotic_windows_cached
+from gear_env.envs.state import Core, CoreAccess, EnvState
+from gear_env.envs.step import REWARDS
+from gear_env.params import ModelParams
 
 
-class HelicalGearEnv(cm.CoreAccess, gym.Env):
+class HelicalGearEnv(CoreAccess, gym.Env):
     r"""A helical gear pair with backlash, friction and a randomly disturbed mesh frequency.
 
     ## Description
@@ -74,7 +77,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
     | 2K + n + 1       | dispersion D of the last ``dispersion_window`` pts  | 0    | 1   |
 
     The centre and scale of (x13, x14) were measured with this model over ω = 0.2 - 2.5
-    and all three variance levels (``gear_env.envs._common.OBS_CENTER``): normal
+    and all three variance levels (``gear_env.envs.config.OBS_CENTER``): normal
     operation reads as |value| ≲ 1.3.
 
     With ``observe="x13"`` (a transmission-error sensor) the observation is
@@ -139,7 +142,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
 
     ## State
 
-    ``env.unwrapped.get_state()`` returns an :class:`~gear_env.envs._common.EnvState`
+    ``env.unwrapped.get_state()`` returns an :class:`~gear_env.envs.state.EnvState`
     (a deep copy of everything that fixes the episode's future: the 14 states, the
     window of Poincaré points, the last action, the Δω stream read ahead and its
     generator, the step counter, the episode's ω0, variance and packed model
@@ -281,7 +284,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
             profile=profile, plant=plant,
             observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
         )
-        reward = v.choice("reward", reward, cm.REWARDS)
+        reward = v.choice("reward", reward, REWARDS)
         lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)
         if render_mode is not None:
             v.choice("render_mode", render_mode, self.metadata["render_modes"])
@@ -297,9 +300,9 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         if isinstance(cfg.omega0, str):
             for s2 in cfg.variance:  # fail at construction, not at the first reset
-                cm.chaotic_windows_cached(self.params, s2, cfg.steps_per_period)
+                chaotic_windows_cached(self.params, s2, cfg.steps_per_period)
         # A batch of one on the shared step core; TimeLimit truncates, not the core.
-        self._core = cm.Core(cfg, 1, self.params, reward=reward,
+        self._core = Core(cfg, 1, self.params, reward=reward,
                              lyapunov_weight=lyapunov_weight,
                              limit=np.iinfo(np.int64).max, parallel=False)
         self._run = np.ones(1, dtype=np.bool_)
@@ -330,7 +333,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
         return float(self._core.state.variance[0])
 
     @property
-    def episode_params(self) -> cm.ModelParams:
+    def episode_params(self) -> ModelParams:
         """The current episode's model (the ``plant=`` draws; hidden from the agent)."""
         return self._core.episode_params(0)
 
@@ -338,11 +341,11 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
         """The physical KPIs of the periods stepped since reset while ``record_kpis``.
 
         ``dte_rms``, ``contact_loss``, ``backside_impacts``, ``peak_mesh_force``: see
-        :meth:`gear_env.envs._common.Core.kpis`.
+        :meth:`gear_env.envs.state.Core.kpis`.
         """
         return self._core.kpis(0)
 
-    def set_state(self, state: cm.EnvState) -> None:
+    def set_state(self, state: EnvState) -> None:
         """Continue from ``state`` (copied); the generator becomes the state's own.
 
         Raises:

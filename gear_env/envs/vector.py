@@ -1,9 +1,9 @@
 """Native vector env: N helical gears stepped in one parallel region per step.
 
-Each step is one parallel region, the shared step core ``_common.step_parallel``: numba
+Each step is one parallel region, the shared step core ``step.step_parallel``: numba
 ``prange`` over SIMD blocks of ``gear_env.dynamics.LANES`` envs (grouped by mesh table),
-each running its envs' ``_common._step_pre``, the SIMD kernel on the block's lanes, and
-``_common._step_post`` (the per-env halves of the single env's `_common._step_env`).
+each running its envs' ``step._step_pre``, the SIMD kernel on the block's lanes, and
+``step._step_post`` (the per-env halves of the single env's `step._step_env`).
 
 It needs Gymnasium's 1.x vector API (``gear_env._compat.NATIVE_VECTOR``); on Gymnasium
 0.29 the module imports but constructing the env raises, naming the fallback
@@ -24,8 +24,10 @@ from gymnasium.vector.utils import batch_space
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env._compat import FALLBACK_NOTE, GYMNASIUM_VERSION, NATIVE_VECTOR, AutoresetMode
-from gear_env.envs import _common as cm
-from gear_env.envs._common import EnvConfig
+from gear_env.envs.config import EnvConfig
+from gear_env.envs.episodes import chaotic_windows_cached
+from gear_env.envs.state import Core, CoreAccess, EnvState
+from gear_env.envs.step import REWARDS
 
 #: The ``_key`` masks of a step's info, in the order of `_step_info`'s keys.
 _STEP_MASK_KEYS = tuple(
@@ -35,13 +37,13 @@ _STEP_MASK_KEYS = tuple(
 )
 
 
-class HelicalGearVectorEnv(cm.CoreAccess, VectorEnv):
+class HelicalGearVectorEnv(CoreAccess, VectorEnv):
     """``num_envs`` independent :class:`~gear_env.envs.helical_gear.HelicalGearEnv` copies.
 
-    A step is **one** parallel region (`_common.step_parallel`, numba ``prange`` over SIMD
-    blocks of envs) that runs, per env, the action mapping and noise (`_common._step_pre`),
+    A step is **one** parallel region (`step.step_parallel`, numba ``prange`` over SIMD
+    blocks of envs) that runs, per env, the action mapping and noise (`step._step_pre`),
     the SIMD kernel on the block's lanes (bit-identical to the single env's scalar kernel),
-    and the window/dispersion/observation/reward update (`_common._step_post`). With KPI
+    and the window/dispersion/observation/reward update (`step._step_post`). With KPI
     recording on (evaluation) it runs the scalar per-env step instead. Only the episode
     sampling at reset (its warm-up runs in SIMD blocks too) and the rare refill of a
     sub-env's noise block loop over sub-envs in Python.
@@ -156,14 +158,14 @@ class HelicalGearVectorEnv(cm.CoreAccess, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         if isinstance(cfg.omega0, str):
             for s2 in cfg.variance:
-                cm.chaotic_windows_cached(self.params, s2, cfg.steps_per_period)
+                chaotic_windows_cached(self.params, s2, cfg.steps_per_period)
 
-        reward = v.choice("reward", reward, cm.REWARDS)
+        reward = v.choice("reward", reward, REWARDS)
         self.reward = reward
         self.lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)
         # No time limit is an unreachable limit (int64 step counters).
         limit = np.iinfo(np.int64).max if max_episode_steps is None else max_episode_steps
-        self._core = cm.Core(cfg, n, self.params, reward=reward,
+        self._core = Core(cfg, n, self.params, reward=reward,
                              lyapunov_weight=self.lyapunov_weight, limit=limit, parallel=True)
         self._all = np.ones(n, dtype=np.bool_)
         self._autoreset = np.zeros(n, dtype=np.bool_)
@@ -190,7 +192,7 @@ class HelicalGearVectorEnv(cm.CoreAccess, VectorEnv):
         """The physical KPIs of sub-env ``i`` since its reset (see ``Core.kpis``)."""
         return self._core.kpis(int(i))
 
-    def set_state(self, state: cm.EnvState) -> None:
+    def set_state(self, state: EnvState) -> None:
         """Continue from ``state`` (copied); pending autoresets are cleared.
 
         Raises:
