@@ -137,25 +137,3 @@ def divergence_error(period: int, omega: float, steps_per_period: int, state=Non
         "check the model parameters (forcing f_at Ω², damping) and the initial state",
         omega,
     )
-
-
-def locate_divergence(x0, omegas, params, steps_per_period: int) -> tuple[int, np.ndarray]:
-    """Re-run one trajectory, recording every period; return (1-based period, state).
-
-    Only called after a run was found diverged, so its cost is that of the run once.
-    """
-    from gear_env import dynamics as dyn  # deferred: dynamics imports this module
-
-    om = np.asarray(omegas, dtype=np.float64)
-    pts = dyn.period_map(x0, om, params=params, steps_per_period=steps_per_period)
-    bad = np.flatnonzero(bad_rows(pts))
-    k = int(bad[0]) if bad.size else om.shape[0] - 1
-    return k + 1, pts[k]
-
-
-def check_run(states, *, x0, omegas, params, steps_per_period: int, omega: float) -> None:
-    """Raise `DivergenceError` if any row of ``states`` (from the run x0, omegas) diverged."""
-    if not np.any(bad_rows(states)):
-        return
-    period, state = locate_divergence(x0, omegas, params, steps_per_period)
-    raise divergence_error(period, omega, steps_per_period, state)

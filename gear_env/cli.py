@@ -178,6 +178,7 @@ def noise_options_from_args(args: argparse.Namespace) -> dict:
 
 def _poincare(args: argparse.Namespace) -> int:
     from gear_env import _validate as v
+    from gear_env import divergence
     from gear_env import dynamics as dyn
     from gear_env.noise import mesh_frequencies
 
@@ -191,7 +192,7 @@ def _poincare(args: argparse.Namespace) -> int:
                               **noise_options_from_args(args))
     x0 = np.zeros(dyn.N_STATE)
     pts = dyn.period_map(x0, omegas, params=params, steps_per_period=steps, record=periods)
-    v.check_run(pts, x0=x0, omegas=omegas, params=params, steps_per_period=steps, omega=omega)
+    divergence.check_run(pts, x0=x0, omegas=omegas, params=params, steps_per_period=steps, omega=omega)
     if args.json:
         dump_json({"omega": omega, "mu": params.mu, "variance": variance, "points": pts.tolist()})
         return 0

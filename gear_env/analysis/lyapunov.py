@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit, prange
 
 from gear_env import _validate as v
+from gear_env import divergence
 from gear_env import dynamics as dyn
 from gear_env.noise import check_noise, mesh_frequencies, period_durations
 from gear_env.params import ModelParams
@@ -302,7 +303,7 @@ def lyapunov(
     s, tau, m = _benettin_core(
         x, omegas, coefs, tab, steps_per_period, transient, d0, renorm_every, points, hist
     )
-    v.check_run(np.vstack([points, x[None, :]]), x0=x_start, omegas=omegas, params=params,
+    divergence.check_run(np.vstack([points, x[None, :]]), x0=x_start, omegas=omegas, params=params,
                 steps_per_period=steps_per_period, omega=omega)
     return LyapunovResult(
         exponent=float(s / tau),
@@ -456,7 +457,7 @@ def lyapunov_sweep(
     )
     for i in range(grid.shape[0]):
         if np.any(v.bad_rows(X[i])) or np.any(v.bad_rows(points[i])) or not np.isfinite(lam[i]):
-            period, state = v.locate_divergence(x0, om[i], params, steps_per_period)
+            period, state = divergence.locate_divergence(x0, om[i], params, steps_per_period)
             raise v.divergence_error(period, float(grid[i]), steps_per_period, state)
     return lam, points
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gear_env import _validate as v
+from gear_env import divergence
 from gear_env import dynamics as dyn
 from gear_env.analysis.lyapunov import _params, _state
 from gear_env.noise import mesh_frequencies
@@ -87,5 +88,5 @@ def poincare_section(
     om = mesh_frequencies(omega, variance, transient + n_points, np.random.default_rng(seed),
                           noise=noise, noise_tau=noise_tau, steps_per_period=steps_per_period)
     pts = dyn.period_map(x0, om, params=params, steps_per_period=steps_per_period, record=n_points)
-    v.check_run(pts, x0=x0, omegas=om, params=params, steps_per_period=steps_per_period, omega=omega)
+    divergence.check_run(pts, x0=x0, omegas=om, params=params, steps_per_period=steps_per_period, omega=omega)
     return PoincareSection(pts, om[transient:], pts[-1].copy(), omega, variance)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gear_env import _validate as v
+from gear_env import divergence
 from gear_env import dynamics as dyn
 from gear_env.analysis.lyapunov import _params, _state
 from gear_env.noise import mesh_frequencies
@@ -112,7 +113,7 @@ def time_series(
     x = x0
     if transient:
         x = dyn.period_map(x0, om[:transient], params=params, steps_per_period=steps, record=1)[-1]
-        v.check_run(x[None, :], x0=x0, omegas=om[:transient], params=params,
+        divergence.check_run(x[None, :], x0=x0, omegas=om[:transient], params=params,
                     steps_per_period=steps, omega=omega)
     tau, states = dyn.time_history(x, om[transient : transient + n_periods], params=params,
                                    steps_per_period=steps)
