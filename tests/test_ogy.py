@@ -11,14 +11,8 @@ import numpy as np
 import pytest
 
 import gear_env  # noqa: F401  (registers the env)
-from agents.controllers import (
-    OGY,
-    EnvInfo,
-    _ogy_gains,
-    make_controller,
-    ogy_design,
-    static_design,
-)
+from agents.controllers import OGY, EnvInfo, make_controller, ogy_design, static_design
+from agents.controllers.privileged import _ogy_gains
 from gear_env.analysis import upo
 
 ENV_ID = "gear_env/HelicalGear-v0"
@@ -197,7 +191,7 @@ def _closed_loop_exponent(env, steps, seed, **ogy):
 
 
 def test_lqr_gains_stabilise_the_linearised_orbit(design):
-    from agents.controllers import _lqr_gains
+    from agents.controllers.privileged import _lqr_gains
 
     o = design.orbit
     k = _lqr_gains(o, design.b_action, 1.0)
