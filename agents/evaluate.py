@@ -6,7 +6,7 @@
         [--plot out.png]
 
 Episode i is ``env.reset(seed=S + i)``, so an evaluation is deterministic for its seed;
-the default seed (``agents._common.HELD_OUT_SEED``) is far from every training seed.
+the default seed (``agents.envs.HELD_OUT_SEED``) is far from every training seed.
 
 **Closed loop.** The exponent that decides "regular" is that of the closed loop: right
 after reset a twin *env* is forked (``copy.deepcopy``, so it shares the Δω stream
@@ -60,8 +60,8 @@ from typing import Any
 
 import numpy as np
 
-from agents._common import DEFAULT_ENV_ID, HELD_OUT_SEED, make_env, parse_env_kwargs
 from agents.controllers import CONTROLLER_NAMES, EnvInfo, make_controller
+from agents.envs import DEFAULT_ENV_ID, HELD_OUT_SEED, make_env, parse_env_kwargs
 from gear_env import _validate as v
 from gear_env.analysis.plotting import pyplot, save_figure
 
@@ -356,7 +356,7 @@ class ClosedLoopTwin:
 
     def step(self, action, main_state, main_tau: float) -> None:
         """Step the twin under ``action`` and renormalise it against ``main_state``."""
-        from gear_env.envs import _common as cm
+        from gear_env.envs.state import reobserve
 
         _, _, terminated, _, _ = self.env.step(action)
         s = self.u.get_state()
@@ -384,7 +384,7 @@ class ClosedLoopTwin:
             s.x[0] = main_state.x[0] + (s.x[0] - main_state.x[0]) * f
             s.win[0] = main_state.win[0] + (s.win[0] - main_state.win[0]) * f
             s.a[0] = main_state.a[0] + (s.a[0] - main_state.a[0]) * f
-        cm.reobserve(self.cfg, s)
+        reobserve(self.cfg, s)
         self.u.set_state(s)
         self.obs = s.obs[0].copy()
 
@@ -638,7 +638,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m agents.evaluate``."""
     args = build_parser().parse_args(argv)
     try:
-        from agents._common import check_env_id
+        from agents.envs import check_env_id
 
         check_env_id(args.env)
         env_kwargs = parse_env_kwargs(args.env_kwargs)

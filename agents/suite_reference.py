@@ -13,7 +13,7 @@ means and the wall time; per task and test split the normalisation references:
 controller reaches ``OPEN_THRESHOLD`` is labelled "open".
 
 The controllers: no-control, random, static-detuning, delayed-feedback (the gains of
-``agents.benchmark.DELAYED_FEEDBACK``), max-damping where the control is damping, and
+``agents.jobs.DELAYED_FEEDBACK``), max-damping where the control is damping, and
 OGY on the Fixed task only: OGY is designed per ω0 on the noise-free map (a design per
 episode under an ω0 range or profile is minutes each) and needs the privileged
 14-state, which only the Fixed task's full observation setting leaves meaningful.
@@ -45,7 +45,7 @@ STATIC_OPTIONS: dict[str, Any] = {}  # the controller's defaults (see the module
 
 def controllers_of(split) -> dict[str, dict[str, Any]]:
     """The classical controllers evaluated on ``split`` and their options."""
-    from agents.benchmark import DELAYED_FEEDBACK
+    from agents.jobs import DELAYED_FEEDBACK
 
     mode = split.kwargs.get("control", "frequency")
     out: dict[str, dict[str, Any]] = {

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents._common import (
+from agents.envs import (
     ALGOS,
     DEFAULT_ENV_ID,
     TRAIN_EVAL_SEED_OFFSET,
@@ -492,7 +492,7 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
     import sys
 
-    from agents._common import parse_env_kwargs
+    from agents.envs import parse_env_kwargs
 
     parser = argparse.ArgumentParser(
         prog="train.py",
@@ -526,7 +526,7 @@ def main(argv: list[str] | None = None) -> int:
             if getattr(args, name) is not None:
                 v.integer_at_least(f"--{name.replace('_', '-')}", getattr(args, name), 1)
         # Build one env first: a bad keyword or value fails here, before torch loads.
-        from agents._common import make_env
+        from agents.envs import make_env
 
         make_env(args.env, env_kwargs).close()
         result = train(

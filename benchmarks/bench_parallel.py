@@ -85,7 +85,7 @@ def bench_map(quick: bool, repeats: int) -> None:
 
 
 def _time_job(spec) -> float:
-    from agents.benchmark import run_job
+    from agents.jobs import run_job
 
     t = time.perf_counter()
     run_job(**spec)
@@ -99,11 +99,11 @@ def bench_jobs(quick: bool) -> None:
     import numba
     import torch
 
-    from agents import benchmark as bm
+    from agents import jobs
 
     numba.set_num_threads(1)  # what each worker of the job layer runs with
     torch.set_num_threads(1)
-    tasks = bm.default_tasks()
+    tasks = jobs.default_tasks()
     task = next(t for t in tasks if t.name == "frequency-omega1.2-var0.00522")
     # Small budgets per algorithm, two each: the marginal cost per step is their slope.
     # SAC/TD3 start gradient steps at learning_starts = 2000 (their yml), so both
@@ -113,10 +113,10 @@ def bench_jobs(quick: bool) -> None:
         small = {"ppo": (2048, 6144), "sac": (2100, 2600)}
     print("\nper-job times (one thread, task frequency-omega1.2-var0.00522, 10 evaluation episodes):")
     with tempfile.TemporaryDirectory() as tmp:
-        warm = bm.job_specs([task], ["no-control"], 1, {}, Path(tmp))
+        warm = jobs.job_specs([task], ["no-control"], 1, {}, Path(tmp))
         _time_job(warm[0])  # imports and numba cache loads
         per_classical = {}
-        for spec in bm.job_specs([task], [], 1, {}, Path(tmp)):
+        for spec in jobs.job_specs([task], [], 1, {}, Path(tmp)):
             per_classical[spec["agent"]] = _time_job(spec)
         for name, sec in per_classical.items():
             print(f"  {name:<18s} {sec:7.2f} s (evaluation only)")
@@ -124,17 +124,17 @@ def bench_jobs(quick: bool) -> None:
         for algo, (b1, b2) in small.items():
             times = []
             for b in (b1, b1, b2):  # the first run only warms up (imports, torch, numba)
-                spec = next(s for s in bm.job_specs([task], [algo], 1, {algo: b}, Path(tmp))
+                spec = next(s for s in jobs.job_specs([task], [algo], 1, {algo: b}, Path(tmp))
                             if s["agent"] == algo)
                 times.append(_time_job(spec))
             times = times[1:]
             slope = (times[1] - times[0]) / (b2 - b1)
-            full = bm.default_budget(algo)
+            full = jobs.default_budget(algo)
             est = times[1] + slope * (full - b2)
             per_learned[algo] = est
             print(f"  {algo:<18s} {times[0]:6.2f} s at {b1} steps, {times[1]:6.2f} s at {b2}: "
                   f"{1e3 * slope:.3f} ms/step → {est:7.1f} s at the default {full} steps")
-    n_tasks, seeds = len(tasks), bm.DEFAULT_SEEDS
+    n_tasks, seeds = len(tasks), jobs.DEFAULT_SEEDS
     n_ctl = sum(len(t.controllers) for t in tasks)
     classical_mean = float(np.mean(list(per_classical.values())))
     work_learned = sum(per_learned.values()) * n_tasks * seeds

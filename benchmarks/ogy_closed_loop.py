@@ -4,7 +4,7 @@
         [--control frequency] [--max-detuning 0.05] [--starts 40] [--out results.json]
 
 For each variance, ``--episodes`` held-out episodes (``env.reset(seed=S + i)``, S =
-``agents._common.HELD_OUT_SEED``) of ``gear_env/HelicalGear-v0`` at ω0 = 1.2, control
+``agents.envs.HELD_OUT_SEED``) of ``gear_env/HelicalGear-v0`` at ω0 = 1.2, control
 "frequency" (``--control``, ``--max-detuning`` change the env), are run under
 :class:`agents.controllers.OGY`. Alongside each, a twin env
 (a deep copy at the episode start, so the same Δω stream) starts
@@ -102,7 +102,7 @@ def _interval(x) -> str:
 
 def main(argv=None) -> int:
     """Entry point."""
-    from agents._common import HELD_OUT_SEED
+    from agents.envs import HELD_OUT_SEED
 
     p = argparse.ArgumentParser(prog="python benchmarks/ogy_closed_loop.py",
                                 description=__doc__.split("\n")[0])

@@ -15,6 +15,8 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 import pytest
 
 from agents import benchmark as bm
+from agents import envs as agent_envs
+from agents import jobs as bench_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "frequency-omega1.2-var0.00522"
@@ -29,32 +31,32 @@ def _cli(*args, **kw):
 
 
 def test_default_tasks_are_todays_env_configurations():
-    tasks = bm.default_tasks()
+    tasks = bench_jobs.default_tasks()
     assert len(tasks) == 20 and len({t.name for t in tasks}) == 20
     t = next(t for t in tasks if t.name == TASK)
     assert t.train_kwargs == t.test_kwargs == {"omega0": 1.2, "variance": 0.00522, "control": "frequency"}
-    assert t.eval_seed == bm.HELD_OUT_SEED and t.episodes == 10
+    assert t.eval_seed == agent_envs.HELD_OUT_SEED and t.episodes == 10
     assert "max-damping" in next(t for t in tasks if t.name.startswith("damping")).controllers
     assert "max-damping" not in t.controllers
 
 
 def test_reference_score_is_zero_at_no_control_and_one_at_the_best_classical():
-    norm = bm.reference_score(episodes=10)
+    norm = bench_jobs.reference_score(episodes=10)
     refs = {"no-control": {"regular_fraction": 0.2}, "static-detuning": {"regular_fraction": 0.7}}
     assert norm({"regular_fraction": 0.2}, refs) == 0.0
     assert norm({"regular_fraction": 0.7}, refs) == 1.0
     assert norm({"regular_fraction": 0.45}, refs) == pytest.approx(0.5)
-    assert norm({"regular_fraction": None}, refs) == bm.SCORE_CLIP[0]  # a diverged run
+    assert norm({"regular_fraction": None}, refs) == bench_jobs.SCORE_CLIP[0]  # a diverged run
     flat = {"no-control": {"regular_fraction": 0.5}, "random": {"regular_fraction": 0.5}}
-    assert norm({"regular_fraction": 1.0}, flat) == bm.SCORE_CLIP[1]  # gap floored at 1/episodes
+    assert norm({"regular_fraction": 1.0}, flat) == bench_jobs.SCORE_CLIP[1]  # gap floored at 1/episodes
 
 
 def test_a_suite_plugs_in_its_own_tasks_and_normaliser(tmp_path):
     def suite_score(metrics, references):
         return float(metrics["mean_effort"] == 0.0)  # stands in for a suite's normalized_score
 
-    task = bm.Task("suite-task-1", bm.DEFAULT_ENV_ID, {"control": "frequency"},
-                   bm.DEFAULT_ENV_ID, {"control": "frequency", "omega0": 0.64}, eval_seed=123,
+    task = bench_jobs.Task("suite-task-1", agent_envs.DEFAULT_ENV_ID, {"control": "frequency"},
+                   agent_envs.DEFAULT_ENV_ID, {"control": "frequency", "omega0": 0.64}, eval_seed=123,
                    episodes=1, normalize=suite_score, controllers=("no-control", "static-detuning"))
     res = bm.run_benchmark(tmp_path, tasks=[task], agents=["no-control"], seeds=2, workers=1, reps=100)
     assert [t["name"] for t in res["tasks"]] == ["suite-task-1"]
@@ -65,7 +67,7 @@ def test_a_suite_plugs_in_its_own_tasks_and_normaliser(tmp_path):
 
 
 def test_the_registered_suite_is_a_task_list(tmp_path):
-    tasks = bm.suite_tasks(episodes=1)
+    tasks = bench_jobs.suite_tasks(episodes=1)
     names = [t.name for t in tasks]
     assert "Fixed-test" in names and "Windows-test-extrapolated" in names
     fixed = next(t for t in tasks if t.name == "Fixed-test")
@@ -101,7 +103,7 @@ def test_a_killed_benchmark_resumes_to_the_same_results(tmp_path):
 
 
 def test_a_job_count_limit_stops_and_resume_finishes(tmp_path):
-    kw = dict(tasks=bm.select_tasks(bm.default_tasks(episodes=1), TASK), agents=["no-control"],
+    kw = dict(tasks=bm.select_tasks(bench_jobs.default_tasks(episodes=1), TASK), agents=["no-control"],
               seeds=2, workers=2, reps=100, runs=tmp_path / "runs")
     assert bm.run_benchmark(tmp_path / "a", max_jobs=3, **kw) is None
     assert len(list((tmp_path / "a" / "jobs").glob("*.json"))) == 3
@@ -128,7 +130,7 @@ def ray_session():
 
 def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_session):
     # SAC past its learning_starts (2000): real gradient steps, two training seeds.
-    kw = dict(tasks=bm.select_tasks(bm.default_tasks(episodes=2), TASK), agents=["sac"], seeds=2,
+    kw = dict(tasks=bm.select_tasks(bench_jobs.default_tasks(episodes=2), TASK), agents=["sac"], seeds=2,
               budgets={"sac": 2100}, reps=200, runs=tmp_path / "runs")
     local = bm.run_benchmark(tmp_path / "local", workers=2, **kw)
     remote = bm.run_benchmark(tmp_path / "ray", backend="ray", **kw)
@@ -137,7 +139,7 @@ def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_se
         (tmp_path / "ray" / "results.json").read_bytes()
     sac = [j for j in local["jobs"] if j["agent"] == "sac"]
     assert [j["train"]["steps"] for j in sac] == [2100, 2100]
-    assert sac[0]["metrics"]["seed"] == sac[1]["metrics"]["seed"] == bm.HELD_OUT_SEED
+    assert sac[0]["metrics"]["seed"] == sac[1]["metrics"]["seed"] == agent_envs.HELD_OUT_SEED
     assert "sac" in local["aggregate"] and local["aggregate"]["sac"]["runs"] == 2
     assert "**Training budgets: sac 2,100 steps" in (tmp_path / "ray" / "RESULTS.md").read_text()
 
@@ -163,4 +165,4 @@ def test_bad_options_are_one_line_and_exit_2(tmp_path, capsys, args, message):
 
 def test_list_tasks_prints_every_task_name(capsys):
     assert bm.main(["--out", "unused", "--list-tasks"]) == 0
-    assert capsys.readouterr().out.split() == [t.name for t in bm.default_tasks()]
+    assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.default_tasks()]

@@ -1,0 +1,386 @@
+"""The benchmark's grid of jobs and how one job runs.
+
+Tasks are data (:class:`Task`, with its score normaliser); :func:`default_tasks` and
+:func:`suite_tasks` list them, :func:`job_specs` expands tasks × agents × runs into job
+specifications and :func:`run_job` runs one (train a learned agent and evaluate it, or
+evaluate a classical controller). Job files are written atomically and found again on
+``--resume`` (:func:`job_key`, ``_load_done``). The driver is :mod:`agents.benchmark`,
+the report :mod:`agents.report`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import re
+import shutil
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from agents.envs import ALGOS, DEFAULT_ENV_ID, HELD_OUT_SEED
+from gear_env import _validate as v
+
+if TYPE_CHECKING:
+    from agents.controllers import EnvInfo
+
+MODES = ("frequency", "damping")
+OMEGAS = (0.64, 1.2, "chaotic")
+VARIANCES = (0.0, 0.000522, 0.00522)  # the paper's levels (MODEL.md)
+CLASSICAL = ("no-control", "random", "static-detuning", "max-damping", "delayed-feedback")
+#: Pyragas gain K and delay p per control mode: the best of the grid K ∈ {0.25 .. 4},
+#: p ∈ {1 .. 4} on 5 tuning episodes (seeds 2,000,000 on) at ω0 = 1.2, variance 0.00522,
+#: published in docs/results/results.json ("delayed_feedback" → "best") before this layout;
+#: :func:`tune_delayed_feedback` reproduces the search.
+DELAYED_FEEDBACK = {"frequency": {"gain": 0.5, "delay": 2}, "damping": {"gain": 0.25, "delay": 1}}
+DEFAULT_SEEDS = 5
+DEFAULT_EPISODES = 10
+#: Scores are clipped to this range: a run can neither cancel nor dominate the
+#: aggregate by one extreme task (the reference gap is 1).
+SCORE_CLIP = (-1.0, 2.0)
+
+Normalizer = Callable[[Mapping[str, Any], Mapping[str, Mapping[str, Any]]], float]
+
+
+def reference_score(metric: str = "regular_fraction", *, episodes: int = DEFAULT_EPISODES) -> Normalizer:
+    """The default normaliser: 0 = no control, 1 = the best classical controller.
+
+    ``score = clip((m − m_nc) / max(m_best − m_nc, 1/episodes), −1, 2)`` where ``m`` is the
+    run's ``metric``, ``m_nc`` the mean of no-control's runs on the task and ``m_best``
+    the highest mean of a classical controller. The floor ``1/episodes`` (one episode of
+    regular_fraction) keeps a task where nothing beats no control from dividing by ~0.
+
+    Returns:
+        ``normalize(metrics, references) -> float``; ``references`` maps each classical
+        controller to the mean of its runs' metrics on the task.
+    """
+
+    def normalize(metrics: Mapping[str, Any], references: Mapping[str, Mapping[str, Any]]) -> float:
+        base = float(references["no-control"][metric])
+        best = max(float(r[metric]) for r in references.values())
+        gap = max(best - base, 1.0 / episodes)
+        x = metrics.get(metric)
+        if x is None or not math.isfinite(float(x)):
+            return SCORE_CLIP[0]  # a diverged evaluation scores as badly as allowed
+        return float(np.clip((float(x) - base) / gap, *SCORE_CLIP))
+
+    normalize.__qualname__ = f"reference_score({metric!r})"
+    return normalize
+
+
+def suite_score(env_id: str) -> Normalizer:
+    """The normaliser of a suite task: ``gear_env.suite.normalized_score`` on ``env_id``.
+
+    Scores against the published references of the suite (not this run's own
+    classical runs, which ``references`` still receives), clipped to ``SCORE_CLIP``;
+    a diverged evaluation (no finite regular fraction) scores ``SCORE_CLIP[0]``.
+    """
+    from gear_env import suite
+
+    suite.get(env_id)
+
+    def normalize(metrics: Mapping[str, Any], references: Mapping[str, Mapping[str, Any]]) -> float:
+        x = metrics.get("regular_fraction")
+        if x is None or not math.isfinite(float(x)):
+            return SCORE_CLIP[0]
+        return float(np.clip(suite.normalized_score(env_id, float(x)), *SCORE_CLIP))
+
+    normalize.__qualname__ = f"suite_score({env_id!r})"
+    return normalize
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One benchmark task: where agents train, where they are tested, how runs score.
+
+    Attributes:
+        name: Identifier (file names, tables): letters, digits, ``.``, ``=``, ``-``, ``_``.
+        train_env_id: Gymnasium id of the training env.
+        train_kwargs: Its keywords (e.g. ``{"control": "frequency", "omega0": 1.2}``).
+        test_env_id: Gymnasium id of the evaluation env (the test split).
+        test_kwargs: Its keywords.
+        eval_seed: First held-out evaluation seed (disjoint from training seeds).
+        episodes: Evaluation episodes per run (seeds ``eval_seed .. + episodes − 1``).
+        normalize: ``(metrics, references) -> score``, 1 = reference performance.
+        controller_options: Options of classical controllers on this task, by name.
+        controllers: The classical controllers that apply (``max-damping`` needs the
+            damping action); they are the references of ``normalize``.
+    """
+
+    name: str
+    train_env_id: str
+    train_kwargs: Mapping[str, Any]
+    test_env_id: str
+    test_kwargs: Mapping[str, Any]
+    eval_seed: int = HELD_OUT_SEED
+    episodes: int = DEFAULT_EPISODES
+    normalize: Normalizer = dataclasses.field(default_factory=reference_score, compare=False)
+    controller_options: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    controllers: tuple[str, ...] = ("no-control", "random", "static-detuning", "delayed-feedback")
+
+    def __post_init__(self) -> None:
+        if not re.fullmatch(r"[A-Za-z0-9._=-]+", str(self.name)):
+            raise ValueError(f"`name` must use letters, digits and . = - _ only, got {self.name!r}.")
+        v.integer_at_least("eval_seed", self.eval_seed, 0)
+        v.integer_at_least("episodes", self.episodes, 1)
+        if "no-control" not in self.controllers:
+            raise ValueError(f"`controllers` must include 'no-control' (the score's zero), "
+                             f"got {self.controllers!r}.")
+
+
+def default_tasks(episodes: int = DEFAULT_EPISODES, eval_seed: int = HELD_OUT_SEED) -> list[Task]:
+    """Today's env configurations as tasks: control mode × (ω0 × variance, run-up).
+
+    Train and test env are the same configuration; the split is by seeds (training
+    seeds 0..K−1 with their sub-env and EvalCallback seeds, evaluation from
+    ``HELD_OUT_SEED``).
+    """
+    tasks = []
+    for mode in MODES:
+        cases = [(f"omega{w}-var{var:g}", {"omega0": w, "variance": var})
+                 for w in OMEGAS for var in VARIANCES]
+        cases.append(("runup-var0.00522", {"scenario": "run-up", "variance": 0.00522}))
+        for label, kw in cases:
+            env_kw = {**kw, "control": mode}
+            opts: dict[str, dict[str, Any]] = {"delayed-feedback": dict(DELAYED_FEEDBACK[mode])}
+            if kw.get("scenario") == "run-up":
+                opts["static-detuning"] = {"omega_step": 0.02}  # the ramp visits many ω0
+            ctl = ("no-control", "random", "static-detuning", "delayed-feedback")
+            if mode == "damping":
+                ctl = (*ctl, "max-damping")
+            tasks.append(Task(f"{mode}-{label}", DEFAULT_ENV_ID, env_kw, DEFAULT_ENV_ID, env_kw,
+                              eval_seed=eval_seed, episodes=episodes,
+                              normalize=reference_score(episodes=episodes),
+                              controller_options=opts, controllers=ctl))
+    return tasks
+
+
+def suite_tasks(episodes: int = DEFAULT_EPISODES) -> list[Task]:
+    """The registered suite (``gear_env.suite``) as tasks: one per (task, test split).
+
+    Each task trains on the suite task's train id and tests on one of its test ids, from
+    that split's ``eval_seed``; the registered defaults *are* the configuration, so
+    both kwargs are empty. Runs are scored by :func:`suite_score`: the suite's
+    ``normalized_score`` of the test split (0 = no control, 1 = the best classical
+    controller of ``gear_env/suite_reference.json``), clipped to ``SCORE_CLIP``.
+    """
+    from gear_env import suite
+
+    tasks = []
+    for name in suite.TASKS:
+        splits = suite.splits_of(name)
+        train = next(s for s in splits if s.split == "train")
+        for test in (s for s in splits if s.split != "train"):
+            mode = test.kwargs.get("control", "frequency")
+            ctl = ("no-control", "random", "static-detuning", "delayed-feedback")
+            if mode == "damping":
+                ctl = (*ctl, "max-damping")
+            tasks.append(Task(f"{name}-{test.split}", train.id, {}, test.id, {},
+                              eval_seed=test.eval_seed, episodes=episodes,
+                              normalize=suite_score(test.id),
+                              controller_options={"delayed-feedback": dict(DELAYED_FEEDBACK[mode])},
+                              controllers=ctl))
+    return tasks
+
+
+def default_budget(algo: str, env_id: str = DEFAULT_ENV_ID) -> int:
+    """``n_timesteps`` of ``agents/hyperparams/<algo>.yml`` for ``env_id``."""
+    from agents.training import load_hyperparams
+
+    return int(float(load_hyperparams(algo, env_id)["n_timesteps"]))
+
+
+def parse_budget(text: str | None) -> dict[str, int]:
+    """``"ppo=200000,sac=50000"`` → ``{"ppo": 200000, "sac": 50000}`` (validated)."""
+    out: dict[str, int] = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        algo, sep, steps = item.partition("=")
+        algo = algo.strip()
+        if not sep:
+            raise ValueError(f"`--budget` items must be ALGO=STEPS (e.g. ppo=200000), got {item!r}.")
+        v.choice("--budget", algo, ALGOS)
+        out[algo] = v.integer_at_least(f"--budget {algo}", steps.strip(), 1)
+    return out
+
+
+# ----------------------------------------------------------------------------- tuning
+
+#: Delayed-feedback tuning uses its own seeds, disjoint from training and evaluation.
+TUNE_SEED = 2_000_000
+DF_GAINS = (0.25, 0.5, 1.0, 2.0, 4.0)
+DF_DELAYS = (1, 2, 3, 4)
+TARGET = {"omega0": 1.2, "variance": 0.00522}
+
+
+def tune_delayed_feedback(
+    control: str,
+    *,
+    gains: Sequence[float] = DF_GAINS,
+    delays: Sequence[int] = DF_DELAYS,
+    episodes: int = 5,
+    seed: int = TUNE_SEED,
+    env_kwargs: Mapping[str, Any] = TARGET,
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """Grid-search the Pyragas gain K and delay p on tuning seeds at the target case.
+
+    The criterion is the regular fraction (exponent < 0), then the lower mean effort,
+    then the env's mean return, on ``episodes`` episodes from seed ``seed`` on, which no
+    training or evaluation run uses.
+
+    Returns:
+        ``(best, rows)``: best ``{"gain", "delay"}`` and one row per grid point with its
+        mean_return, regular_fraction, mean_effort, mean_dispersion and the residual
+        control signal mean |a| over the second half of the episodes.
+    """
+    from agents.controllers import EnvInfo, make_controller
+    from agents.envs import make_env
+    from agents.evaluate import evaluate
+
+    env = make_env(DEFAULT_ENV_ID, {**env_kwargs, "control": control})
+    info = EnvInfo.from_env(env)
+    rows = []
+    for p in delays:
+        if p >= info.history:
+            continue
+        for k in gains:
+            ctl = make_controller("delayed-feedback", info, gain=k, delay=p)
+            res = evaluate(ctl, env=env, episodes=episodes, seed=seed)
+            rows.append({"gain": k, "delay": p, **_metrics(res), "residual": _residual(res, info)})
+    env.close()
+    # Regularise first, cheaply second (the same order as static detuning's design);
+    # the env's return breaks the remaining ties.
+    best = max(rows, key=lambda r: (r["regular_fraction"], -r["mean_effort"], r["mean_return"]))
+    return {"gain": best["gain"], "delay": best["delay"]}, rows
+
+
+def _residual(res, info: EnvInfo) -> float:
+    """Mean |control action| over the second half of the episodes (0 if it vanished)."""
+    vals = []
+    for ep in res.per_episode:
+        a = ep.actions[ep.actions.shape[0] // 2 :]
+        neutral = info.neutral_action()
+        vals.append(float(np.mean(np.abs(a - neutral))))
+    return float(np.mean(vals))
+
+
+def _metrics(res) -> dict[str, Any]:
+    # Every scalar metric evaluate() reports: its names are data (new keys pass through).
+    return {k: x for k, x in res.to_dict().items()
+            if isinstance(x, (int, float)) and not isinstance(x, bool) and k not in ("episodes", "seed")}
+
+
+# ----------------------------------------------------------------------------- jobs
+
+
+def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
+            train_kwargs: Mapping[str, Any], test_env_id: str, test_kwargs: Mapping[str, Any],
+            eval_seed: int, episodes: int, budget: int | None, options: Mapping[str, Any],
+            run_dir: str | None) -> dict[str, Any]:
+    """One job: train (learned agents) and evaluate on the test env's held-out seeds.
+
+    Returns:
+        ``{"metrics": evaluate(...).to_dict(), "train": {...} or None, "seconds": {...}}``.
+    """
+    from agents.controllers import EnvInfo, make_controller
+    from agents.envs import make_env
+    from agents.evaluate import SB3Agent, evaluate
+
+    t0 = time.perf_counter()
+    train_info = None
+    env = make_env(test_env_id, dict(test_kwargs))
+    if kind == "learned":
+        from agents.training import train
+
+        out = Path(run_dir)
+        if out.exists():
+            shutil.rmtree(out)  # a run killed mid-training restarts from scratch: same result
+        res = train(agent, env_id=train_env_id, env_kwargs=dict(train_kwargs), out=out, seed=run,
+                    timesteps=budget, progress_bar=False, tensorboard=False)
+        train_info = {"steps": int(res.num_timesteps), "dir": str(out)}
+        policy = SB3Agent(out)
+        first = eval_seed
+    else:
+        info = EnvInfo.from_env(env)
+        opts = dict(options)
+        if agent == "random":
+            opts.setdefault("seed", run)
+        policy = make_controller(agent, info, **opts)
+        first = eval_seed + run * episodes
+    t1 = time.perf_counter()
+    result = evaluate(policy, env=env, episodes=episodes, seed=first)
+    env.close()
+    return {"metrics": _finite(result.to_dict()), "train": train_info,
+            "seconds": {"train": round(t1 - t0, 3), "evaluate": round(time.perf_counter() - t1, 3)}}
+
+
+def _finite(obj):
+    """JSON-safe copy: non-finite floats become None (a diverged run is reported, never NaN)."""
+    if isinstance(obj, Mapping):
+        return {str(k): _finite(x) for k, x in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(x) for x in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def job_specs(tasks: Sequence[Task], agents: Sequence[str], seeds: int,
+              budgets: Mapping[str, int], runs_dir: Path) -> list[dict[str, Any]]:
+    """Every (task, agent, run) job as the keyword arguments of :func:`run_job`.
+
+    The classical references of each task (its ``controllers``) are always included:
+    the score needs them.
+    """
+    specs = []
+    for t in tasks:
+        names = [a for a in agents if a in ALGOS or a in t.controllers]
+        names += [c for c in t.controllers if c not in names]
+        for a in names:
+            kind = "learned" if a in ALGOS else "classical"
+            for r in range(seeds):
+                specs.append(dict(
+                    task=t.name, agent=a, run=r, kind=kind, train_env_id=t.train_env_id,
+                    train_kwargs=dict(t.train_kwargs), test_env_id=t.test_env_id,
+                    test_kwargs=dict(t.test_kwargs), eval_seed=t.eval_seed, episodes=t.episodes,
+                    budget=budgets[a] if kind == "learned" else None,
+                    options=dict(t.controller_options.get(a, {})),
+                    run_dir=str(runs_dir / t.name / a / f"seed{r}") if kind == "learned" else None))
+    return specs
+
+
+def job_key(spec: Mapping[str, Any]) -> str:
+    """The job's file stem: ``<task>__<agent>__<run>``."""
+    return f"{spec['task']}__{spec['agent']}__{spec['run']}"
+
+
+def _spec_hash(spec: Mapping[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _write_json(path: Path, obj: Any) -> None:
+    from gear_env.parallel import atomic_write_bytes
+
+    atomic_write_bytes(path, (json.dumps(obj, indent=1, allow_nan=False) + "\n").encode())
+
+
+def _load_done(jobs_dir: Path, specs: Sequence[Mapping[str, Any]]) -> dict[int, dict[str, Any]]:
+    done = {}
+    for i, s in enumerate(specs):
+        f = jobs_dir / f"{job_key(s)}.json"
+        if f.is_file():
+            try:
+                rec = json.loads(f.read_text())
+            except json.JSONDecodeError:
+                continue  # cannot happen with atomic writes; recompute if it does
+            if rec.get("spec_hash") == _spec_hash(s):
+                done[i] = rec
+    return done
