@@ -7,7 +7,8 @@ P = 200 periods, ω_j = 1.2 + 0.001 j (a different ω per trajectory), MODEL.md'
     coefficient row (every block runs the uniform-coefficient lane loop) and once with
     rows that differ bitwise (f_m one ulp up in every other row: the per-lane loop, the
     same work), and with the shared row on all cores;
-  * the C anchor /work/shared/anchors/kernel_avx2.c, built with gcc into a temporary
+  * the C anchor ../shared/anchors/kernel_avx2.c (beside the project directory; the
+    environment variable GEAR_ENV_C_ANCHOR names another file), built with gcc into a temporary
     directory in this run: the same RK4 once scalar and once with 4 trajectories per
     AVX2 register (if gcc or the file is missing, this is said and the rest printed);
   * the same anchor with its check widened from x13 to all 14 states ("all states",
@@ -50,7 +51,9 @@ from scipy.integrate import solve_ivp
 from gear_env import dynamics as dyn
 from gear_env.params import ModelParams
 
-ANCHOR = Path("/work/shared/anchors/kernel_avx2.c")
+# The C anchor beside the project (``../shared/anchors`` from the repository root).
+ANCHOR = Path(os.environ.get("GEAR_ENV_C_ANCHOR", "")
+              or Path(__file__).resolve().parents[1].parent / "shared" / "anchors" / "kernel_avx2.c")
 B, N_BATCH = 64, 128  # the issue's operating point (also the anchor's)
 N = 256  # part 2
 OMEGA = 1.2  # chaotic under MODEL.md's defaults: the hard case for adaptive steps
