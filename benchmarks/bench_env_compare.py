@@ -43,7 +43,7 @@ def parse(text: str) -> dict[str, tuple[float, float]]:
     for line in text.splitlines():
         for name, pat in FIGURES.items():
             if re.match(pat, line):
-                nums = re.findall(r"[\d,]+\.?\d*", line[len(re.match(pat, line).group(0)):])
+                nums = re.findall(r"\d[\d,]*\.?\d*", line[len(re.match(pat, line).group(0)):])
                 vals = [float(x.replace(",", "")) for x in nums]
                 # ..., best periods/s, median, x kernel (the last three numbers)
                 out[name] = (vals[-3], vals[-1])
