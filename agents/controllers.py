@@ -49,6 +49,10 @@ CONTROLLER_NAMES = (
     "max-damping",
     "delayed-feedback",
     "ogy",
+    # Privileged ceilings (agents.ceilings): model + true state (+ true plant).
+    "ogy-saturated",
+    "lqr",
+    "oracle",
 )
 
 
@@ -904,6 +908,8 @@ def make_controller(name: str, info: EnvInfo, **options) -> Controller:
     Returns:
         The controller.
     """
+    from agents import ceilings
+
     v.choice("agent", name, CONTROLLER_NAMES)
     cls = {
         "no-control": NoControl,
@@ -913,5 +919,6 @@ def make_controller(name: str, info: EnvInfo, **options) -> Controller:
         "max-damping": MaxDamping,
         "delayed-feedback": DelayedFeedback,
         "ogy": OGY,
+        **ceilings.CLASSES,  # "ogy" (with its ``reads``), "ogy-saturated", "lqr", "oracle"
     }[name]
     return cls(info, **options)

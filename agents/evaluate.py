@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 
 from agents._common import DEFAULT_ENV_ID, HELD_OUT_SEED, make_env, parse_env_kwargs
+from agents.ceilings import PRIVILEGED_NAMES
 from agents.controllers import CONTROLLER_NAMES, EnvInfo, make_controller
 from gear_env import _validate as v
 from gear_env.analysis.plotting import pyplot, save_figure
@@ -184,8 +185,8 @@ def parse_agent(spec: str, env, **options):
     if spec not in CONTROLLER_NAMES or spec == "constant":
         names = ", ".join(n for n in CONTROLLER_NAMES if n != "constant")
         raise ValueError(f"`--agent` must be one of {names}, constant:A or sb3:DIR, got {spec!r}.")
-    if spec == "ogy":  # model-based: reads the env's 14-state (agents.controllers.OGY)
-        return make_controller("ogy", info, env=env)
+    if spec in PRIVILEGED_NAMES:  # model-based: read the env's 14-state (agents.ceilings)
+        return make_controller(spec, info, env=env)
     allowed = {"random": ("seed",), "delayed-feedback": ("gain", "delay")}.get(spec, ())
     return make_controller(spec, info, **{k: x for k, x in options.items() if k in allowed})
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import gear_env  # noqa: F401  (registers the env)
+from agents.ceilings import PRIVILEGED_NAMES
 from agents.controllers import (
     CONTROLLER_NAMES,
     DelayedFeedback,
@@ -38,7 +39,8 @@ def test_every_controller_runs_through_sb3_evaluate_policy(control):
                 make_controller(name, info)
             continue
         opts = {"action": info.neutral_action()} if name == "constant" else {}
-        opts = {"env": env} if name == "ogy" else opts  # OGY reads the env's state
+        # The privileged ceilings (OGY, LQR, the oracle) read the env's state.
+        opts = {"env": env} if name in PRIVILEGED_NAMES else opts
         ctl = make_controller(name, info, **opts)
         env.reset(seed=21)  # seeds the generator the episodes continue
         twin_env = copy.deepcopy(env)
