@@ -231,6 +231,7 @@ class EnvConfig:
     observe: str = "full"
     sensor_noise: float = 0.0
     rate_limit: float | None = None
+    observe_plant: bool = False
 
     @classmethod
     def build(cls, **kw: Any) -> EnvConfig:
@@ -272,6 +273,12 @@ class EnvConfig:
         rate_limit = kw.get("rate_limit")
         if rate_limit is not None:
             rate_limit = v.positive("rate_limit", rate_limit)
+        observe_plant = kw.get("observe_plant", False)
+        if not isinstance(observe_plant, (bool, np.bool_)):
+            raise ValueError(f"`observe_plant` must be True or False, got {observe_plant!r}.")
+        if observe_plant and not kw.get("plant"):
+            raise ValueError("`observe_plant` needs a plant= to draw and show, got "
+                             f"plant={kw.get('plant')!r}.")
         cfg = cls(
             control=control,
             omega0=omega0,
@@ -296,6 +303,7 @@ class EnvConfig:
             observe=v.choice("observe", kw.get("observe", "full"), OBSERVE_MODES),
             sensor_noise=v.nonnegative("sensor_noise", kw.get("sensor_noise", 0.0)),
             rate_limit=rate_limit,
+            observe_plant=bool(observe_plant),
         )
         return cfg
 
@@ -325,10 +333,18 @@ class EnvConfig:
 
     @property
     def obs_dim(self) -> int:
-        """Observation length: 2 K points, the last action, ω0 and D ("x13": K, a, ω0)."""
+        """Observation length: 2 K points, the last action, ω0 and D ("x13": K, a, ω0).
+
+        With ``observe_plant`` the plant draws (`plant_observation`) follow.
+        """
         if self.observe == "x13":
-            return self.history + self.n_act + 1
-        return self.full_obs_dim
+            return self.history + self.n_act + 1 + self.plant_obs_dim
+        return self.full_obs_dim + self.plant_obs_dim
+
+    @property
+    def plant_obs_dim(self) -> int:
+        """Entries of the drawn plant in the observation: one per ``plant=`` key, or 0."""
+        return len(self.plant) if self.observe_plant else 0
 
     @property
     def full_obs_dim(self) -> int:
@@ -369,6 +385,7 @@ class EnvConfig:
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Low and high float32 bounds of the observation (see the env's table)."""
         k, na = self.history, self.n_act
+        # The plant entries (observe_plant) are the last ones, in [-1, 1].
         if self.observe == "x13":
             low = np.full(self.obs_dim, -1.0, dtype=np.float32)
             high = np.full(self.obs_dim, 1.0, dtype=np.float32)
@@ -385,6 +402,8 @@ class EnvConfig:
         high[2 * k + na] = 1.0
         low[2 * k + na + 1] = 0.0
         high[2 * k + na + 1] = D_MAX
+        low[self.full_obs_dim :] = -1.0
+        high[self.full_obs_dim :] = 1.0
         return low, high
 
 
@@ -420,6 +439,24 @@ def sample_plant(cfg: EnvConfig, rng: np.random.Generator, base: ModelParams):
     modes = cfg.stiffness_modes
     row = int(rng.integers(len(modes))) if "stiffness" in spec else 0
     return plant_params(base, mu, scale, f_at, modes[row]), (mu, scale, f_at, row)
+
+
+def plant_observation(cfg: EnvConfig, draws) -> np.ndarray:
+    """The drawn plant as ``observe_plant`` shows it: one entry per ``plant=`` key, in [-1, 1].
+
+    In the order of PLANT_KEYS: a range (lo, hi) maps its draw to 2 (x - lo)/(hi - lo) - 1
+    (0 where lo = hi); the stiffness mode, row r of m modes, to 2 r/(m - 1) - 1 (0 for one
+    mode). ``draws`` is ``(μ, xi_scale, f_at, row)`` as ``EnvState.plant`` keeps it.
+    """
+    values = dict(zip(PLANT_KEYS, draws, strict=True))
+    out = np.empty(len(cfg.plant), dtype=np.float32)
+    for j, (key, spec) in enumerate(cfg.plant):
+        if key == "stiffness":
+            lo, hi, x = 0.0, float(len(spec) - 1), float(values[key])
+        else:
+            (lo, hi), x = spec, float(values[key])
+        out[j] = 0.0 if hi <= lo else min(max(2.0 * (x - lo) / (hi - lo) - 1.0, -1.0), 1.0)
+    return out
 
 
 def plant_params(base: ModelParams, mu: float, xi_scale: float, f_at: float,
@@ -1442,6 +1479,8 @@ class Core:
             if self.sensed:
                 s.snoise[i] = s.srng[i].normal(0.0, cfg.sensor_noise, cfg.history)
                 sense(cfg, s, i)
+            if cfg.observe_plant:  # the tail of the row, which no step writes
+                s.obs[i, cfg.obs_dim - cfg.plant_obs_dim :] = plant_observation(cfg, s.plant[i])
         return pts, omegas, delta
 
     def _obs_row(self, i: int) -> np.ndarray:

@@ -90,6 +90,13 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
     generator of its own (seeded from ``np_random`` at reset), so the plant's
     trajectory does not depend on ``sensor_noise``.
 
+    With ``observe_plant=True`` (CARL's "visible" context) the episode's ``plant=`` draws
+    follow, one entry per key in the order μ, xi_scale, f_at, stiffness, each in [-1, 1]:
+    a range (lo, hi) maps its draw to 2 (x − lo)/(hi − lo) − 1 and the stiffness mode r of
+    m to 2 r/(m − 1) − 1 (``gear_env.envs._common.plant_observation``). They are set at
+    reset and constant over the episode; only the observation grows, the trajectory is
+    the same as with ``observe_plant=False``.
+
     ## Rewards
 
     ``reward="dispersion"`` (default): ``r = -min(D, 1) - effort_weight · effort``, where D is
@@ -188,12 +195,14 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
       ``np_random`` after ω0 in this order: μ, xi_scale (a factor on every ξ_i1, ξ_i2),
       f_at (uniform) and the stiffness mode (equally likely); they are written into
       ``EnvState.coef`` / ``tab_index`` and ``env.unwrapped.episode_params`` returns them
-      (not in info, not in the observation).
+      (not in info; in the observation only with ``observe_plant``).
     - ``observe``: "full" (default) or "x13" (see Observation Space); ``sensor_noise``
       (0): σ of the x13 sensor in half backlashes.
     - ``rate_limit``: None (default) or r > 0: the applied action moves at most r per
       step towards the commanded (clipped) one; the effort and the observation use
       the applied action.
+    - ``observe_plant``: False (default) or True: append the drawn plant to the
+      observation (see Observation Space; needs ``plant``).
     - ``reward``: "dispersion" (default) or "lyapunov" (privileged, see Rewards);
       ``lyapunov_weight`` (1).
     - ``render_mode``: None, "rgb_array" or "human".
@@ -224,7 +233,8 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
       ``EnvState`` gained ``prev`` and ``omegas_step``. The options ``profile``,
       ``plant``, ``observe``/``sensor_noise`` and ``rate_limit`` (the task suite's,
       ``gear_env.suite``) were added, with ``EnvState`` fields ``plant``, ``srng`` and
-      ``snoise``; at their defaults nothing changes.
+      ``snoise``; at their defaults nothing changes. ``observe_plant`` (default False:
+      nothing changes) appends the drawn plant to the observation.
 
     ## Example
 
@@ -267,6 +277,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
         observe: str = "full",
         sensor_noise: float = 0.0,
         rate_limit: float | None = None,
+        observe_plant: bool = False,
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         render_mode: str | None = None,
@@ -280,6 +291,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
             dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
             profile=profile, plant=plant,
             observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
+            observe_plant=observe_plant,
         )
         reward = v.choice("reward", reward, cm.REWARDS)
         lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)
