@@ -33,12 +33,24 @@ dynamic transmission error), ``contact_loss`` (fraction of time with |x13| <= b)
 ``backside_impacts`` (fraction with x13 < -b) and ``peak_mesh_force`` (max |k71 κ f(x13)
 + 2 (ξ71 + Δξ) x14|).
 
+**Engineering KPIs** against no control, on the same seed (``agents.kpis``): the env
+is deep-copied right after reset and stepped with the neutral action to the episode's
+end, which is the no-control episode of that seed (same warm-up, same Δω stream). Both
+episodes are replayed exactly from the state at the end of warm-up with
+``gear_env.dynamics.time_history`` under their recorded Ω_k and Δξ_k, and from the RK4
+step-end samples of x13 over the controlled periods come ``dte_rms``, ``x13_1x`` and
+``x13_2x`` (the amplitude of x13's Fourier component at 1x and 2x the mesh frequency)
+and the paired changes ``dte_rms_change_pct`` (%) and ``x13_1x_change_db``,
+``x13_2x_change_db`` (dB). Per episode under ``"per_episode_engineering"``; the means
+over the episodes under ``"engineering"`` and as ``mean_<key>``.
+
 With ``--json`` the last line of stdout is one JSON object::
 
     {"mean_return", "std_return", "regular_fraction", "mean_lyapunov",
      "open_loop_regular_fraction", "mean_open_loop_lyapunov", "mean_effort",
      "mean_dispersion", "mean_dte_rms", "mean_contact_loss", "mean_backside_impacts",
-     "mean_peak_mesh_force", "episodes", ...}
+     "mean_peak_mesh_force", "mean_dte_rms_change_pct", "mean_x13_1x_change_db",
+     "mean_x13_2x_change_db", "episodes", ...}
 
 ``mean_lyapunov`` is the mean closed-loop exponent; ``mean_effort`` the mean of the
 env's ``info["effort"]`` over all steps, ``mean_dispersion`` that of
@@ -84,9 +96,17 @@ JSON_KEYS = (
     "mean_contact_loss",
     "mean_backside_impacts",
     "mean_peak_mesh_force",
+    "mean_dte_rms_change_pct",
+    "mean_x13_1x_change_db",
+    "mean_x13_2x_change_db",
     "episodes",
 )
 KPI_KEYS = ("dte_rms", "contact_loss", "backside_impacts", "peak_mesh_force")
+# The engineering KPIs against no control on the same seed (agents.kpis): the paired
+# changes are top-level JSON keys (mean_<key>); all of them are under "engineering".
+ENGINEERING_KEYS = ("dte_rms_change_pct", "x13_1x_change_db", "x13_2x_change_db")
+ENGINEERING_ALL = (*ENGINEERING_KEYS, "dte_rms", "x13_1x", "x13_2x", "nc_dte_rms",
+                   "nc_x13_1x", "nc_x13_2x")
 # Initial and renormalised closed-loop separation. The observation is float32 (relative
 # resolution 6e-8, entries O(1) at scale 1/0.5 per half backlash), so a displacement of
 # the analysis' 1e-8 would mostly not reach the agent and the closed loop would read as
@@ -217,6 +237,10 @@ class Episode:
         actions: (steps, act_dim).
         params: The episode's ``ModelParams`` (``plant=`` draws included), which the
             open-loop replay and the plot integrate.
+        engineering: ``agents.kpis``' levels of the episode (``dte_rms``, ``x13_1x``,
+            ``x13_2x``), those of the no-control episode of the same seed (``nc_``
+            prefix) and the changes (``dte_rms_change_pct``, ``x13_1x_change_db``,
+            ``x13_2x_change_db``); NaN where the episode diverged.
     """
 
     seed: int
@@ -235,6 +259,7 @@ class Episode:
     delta_omega: np.ndarray
     actions: np.ndarray
     params: Any = None
+    engineering: Mapping[str, float] = dataclasses.field(default_factory=dict)
 
     @property
     def lyapunov(self) -> float:
@@ -264,6 +289,9 @@ class EvaluationResult:
         mean_effort: Mean of the env's effort term over all steps.
         mean_dispersion: Mean of the env's dispersion over all steps.
         mean_kpis: Means over the episodes of the physical KPIs (None if none finite).
+        mean_engineering: Means over the episodes of the per-episode engineering KPIs
+            (``agents.kpis``: levels, no-control levels and the paired changes in % and
+            dB; None if none finite).
         episodes: Number of episodes.
         seed: Seed of the first episode.
         agent: The agent's description.
@@ -279,6 +307,7 @@ class EvaluationResult:
     mean_effort: float
     mean_dispersion: float
     mean_kpis: Mapping[str, float | None]
+    mean_engineering: Mapping[str, float | None]
     episodes: int
     seed: int
     agent: Mapping[str, Any]
@@ -302,6 +331,8 @@ class EvaluationResult:
         }
         for key in KPI_KEYS:
             out[f"mean_{key}"] = self.mean_kpis[key]
+        for key in ENGINEERING_KEYS:
+            out[f"mean_{key}"] = self.mean_engineering[key]
         out.update({
             "episodes": self.episodes,
             "seed": self.seed,
@@ -310,6 +341,9 @@ class EvaluationResult:
             "closed_loop_lyapunov": [finite(e.closed_loop_lyapunov) for e in self.per_episode],
             "open_loop_lyapunov": [finite(e.open_loop_lyapunov) for e in self.per_episode],
             "diverged": sum(e.diverged for e in self.per_episode),
+            "engineering": {k: self.mean_engineering[k] for k in ENGINEERING_ALL},
+            "per_episode_engineering": [{k: finite(e.engineering.get(k)) for k in
+                                         ENGINEERING_ALL} for e in self.per_episode],
         })
         return out
 
@@ -416,17 +450,21 @@ def _predict_pair(agent, twin_agent, obs, twin_obs, deterministic):
 
 def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode:
     """Roll one episode of ``agent`` in ``env`` from ``reset(seed=seed)`` and score it."""
+    import copy
+
     from gear_env.analysis.lyapunov import finite_time_lyapunov
 
     u = env.unwrapped
     u.record_kpis = True
     obs, info = env.reset(seed=seed)
     params = u.episode_params
+    reference = copy.deepcopy(env)  # the no-control episode of this seed (same Δω stream)
     _reset_agent(agent, seed, info)
     twin = ClosedLoopTwin(env, agent)
     x0 = np.array(info["state"], dtype=np.float64)
     ret, length, diverged = 0.0, 0, False
     omegas, dxis, om0, dom, efforts, disps, actions = [], [], [], [], [], [], []
+    step_omegas = []  # noise="iid-step": the Ω of every RK4 step, for the KPI replay
     ppstep = int(u.periods_per_step)
     try:
         while True:
@@ -436,8 +474,10 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
             ret += float(reward)
             length += 1
             mf = np.asarray(info["mesh_frequencies"], dtype=np.float64).reshape(-1)
+            main_state = u.get_state()
+            step_omegas.append(main_state.omegas_step[0])
             if twin.ok and not terminated:
-                twin.step(twin_action, u.get_state(), float(np.sum(2.0 * np.pi / mf)))
+                twin.step(twin_action, main_state, float(np.sum(2.0 * np.pi / mf)))
             actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
             omegas.append(mf)
             dxis.append(np.broadcast_to(np.asarray(info["delta_xi"], dtype=np.float64)
@@ -464,13 +504,54 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
             delta_xi=dxi if np.any(dxi > 0) else None,
         )
         lam_closed = twin.exponent
+    engineering = _engineering(reference, x0, om, dxi, step_omegas, params, diverged)
     return Episode(
         seed=seed, ret=ret, length=length, closed_loop_lyapunov=float(lam_closed),
         open_loop_lyapunov=float(lam_open), effort=float(np.mean(efforts)),
         dispersion=float(np.mean(disps)), diverged=diverged, kpis=kpis, x0=x0, omegas=om,
         delta_xi=dxi, omega0=np.concatenate(om0), delta_omega=np.concatenate(dom),
-        actions=np.array(actions), params=params,
+        actions=np.array(actions), params=params, engineering=engineering,
     )
+
+
+def _replay_levels(x0, om, dxi, step_omegas, params, n):
+    """``agents.kpis.x13_levels`` of an exact replay of recorded periods."""
+    from agents import kpis
+
+    if step_omegas and step_omegas[0].shape[-1] > 0:  # noise="iid-step"
+        om = np.concatenate(step_omegas)
+    x13, h = kpis.replay_x13(x0, om, dxi, params, n)
+    return kpis.x13_levels(x13, h, n)
+
+
+def _engineering(reference, x0, om, dxi, step_omegas, params, diverged) -> dict[str, float]:
+    """The episode's engineering KPIs against the no-control run of ``reference``.
+
+    ``reference`` is the env deep-copied right after reset: stepped with the neutral
+    action to its end, it is the no-control episode of the same seed.
+    """
+    from agents import kpis
+
+    ru = reference.unwrapped
+    ru.record_kpis = False
+    n = int(ru.steps_per_period)
+    neutral = ru.config.neutral_action().astype(np.float32)
+    r_om, r_dxi, r_steps = [], [], []
+    r_diverged = False
+    while True:
+        _, _, terminated, truncated, info = reference.step(neutral)
+        s = ru.get_state()
+        r_om.append(s.omegas[0].copy())
+        r_dxi.append(np.broadcast_to(s.dxi[0], s.omegas[0].shape))
+        r_steps.append(s.omegas_step[0])
+        if terminated or truncated:
+            r_diverged = bool(info.get("diverged", False))
+            break
+    nan = dict.fromkeys(kpis.LEVEL_KEYS, math.nan)
+    ref = nan if r_diverged else _replay_levels(x0, np.concatenate(r_om),
+                                                np.concatenate(r_dxi), r_steps, params, n)
+    mine = nan if diverged else _replay_levels(x0, om, dxi, step_omegas, params, n)
+    return {**mine, **{f"nc_{k}": x for k, x in ref.items()}, **kpis.changes(mine, ref)}
 
 
 def evaluate(
@@ -533,6 +614,8 @@ def evaluate(
         mean_effort=float(np.mean([e.effort for e in eps])),
         mean_dispersion=float(np.mean([e.dispersion for e in eps])),
         mean_kpis={k: _mean_finite([e.kpis[k] for e in eps]) for k in KPI_KEYS},
+        mean_engineering={k: _mean_finite([e.engineering.get(k) for e in eps])
+                          for k in ENGINEERING_ALL},
         episodes=episodes,
         seed=seed,
         agent=describe,
