@@ -1,9 +1,14 @@
 """One evaluation protocol for trained models and classical controllers alike.
 
     python -m agents.evaluate --agent {no-control,random,static-detuning,max-damping,
-        delayed-feedback,ogy,constant:A,sb3:DIR} --env gear_env/HelicalGear-v0
+        delayed-feedback,ogy,ogy-saturated,lqr,oracle,constant:A,sb3:DIR}
+        --env gear_env/HelicalGear-v0
         [--env-kwargs omega0=1.2 variance=0.00522 ...] --episodes N --seed S [--json]
         [--plot out.png]
+
+``ogy``, ``ogy-saturated``, ``lqr`` and ``oracle`` are privileged ceilings
+(``agents.ceilings``): they read the env's true 14-state, and the oracle the episode's
+true plant.
 
 Episode i is ``env.reset(seed=S + i)``, so an evaluation is deterministic for its seed;
 the default seed (``agents._common.HELD_OUT_SEED``) is far from every training seed.

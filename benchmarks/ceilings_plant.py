@@ -4,8 +4,9 @@
         [--agents lqr ogy ogy-saturated oracle no-control constant:-1 constant:1]
 
 Configurations: ``gear_env/Plant-test-v0`` as registered (ω0 ~ U(1.19, 1.23), variance
-0.00522, max detuning 5 %, the held-out plant ranges), and the same with max detuning
-1 % and variance 5.22e-5 (issue 20's small-authority regime). Each agent is scored by
+0.00522, max detuning 5 %, the held-out plant ranges), the same with max detuning 1 %
+and variance 5.22e-5 (issue 20's small-authority regime), both without noise, and
+``Fixed-test-v0`` (ω0 = 1.2, nominal plant) at 1 % and 5.22e-5 for comparison. Each agent is scored by
 ``agents.evaluate.evaluate`` (the closed-loop judge) over ``--episodes`` episodes from the
 split's eval seed, so every agent sees the same episodes. The results file is written
 atomically after every cell and a rerun skips the cells it already holds (resume after a
@@ -20,13 +21,33 @@ import os
 import sys
 import time
 
+PLANT = "gear_env/Plant-test-v0"
+# label: (env id, env keywords)
 CONFIGS = {
-    "Plant-test-v0": {},
-    "Plant-test-v0, max_detuning 0.01, variance 5.22e-5": {"max_detuning": 0.01,
-                                                           "variance": 5.22e-5},
+    "Plant-test-v0": (PLANT, {}),
+    "Plant-test-v0, max_detuning 0.01, variance 5.22e-5": (PLANT, {"max_detuning": 0.01,
+                                                                   "variance": 5.22e-5}),
+    "Plant-test-v0, variance 0": (PLANT, {"variance": 0.0}),
+    "Plant-test-v0, max_detuning 0.01, variance 0": (PLANT, {"max_detuning": 0.01,
+                                                             "variance": 0.0}),
+    "Fixed-test-v0, max_detuning 0.01, variance 5.22e-5": (
+        "gear_env/Fixed-test-v0", {"max_detuning": 0.01, "variance": 5.22e-5}),
 }
-ENV_ID = "gear_env/Plant-test-v0"
-AGENTS = ("lqr", "ogy", "ogy-saturated", "oracle", "no-control", "constant:-1", "constant:1")
+ENV_ID = PLANT
+# "oracle:radius=R": the oracle with neighbourhood radius R (benchmark-only spelling).
+AGENTS = ("lqr", "ogy", "ogy-saturated", "oracle", "oracle:radius=0.2", "no-control",
+          "constant:-1", "constant:1")
+
+
+def _agent(spec: str, env):
+    """An ``agents.evaluate`` agent spec, or ``oracle:radius=R``."""
+    if spec.startswith("oracle:radius="):
+        from agents.ceilings import PlantOracle
+        from agents.controllers import EnvInfo
+
+        return PlantOracle(EnvInfo.from_env(env), env=env,
+                           radius=float(spec.split("=", 1)[1]))
+    return spec
 
 
 def _write(path: str, data: dict) -> None:
@@ -42,29 +63,33 @@ def main(argv=None) -> int:
                                 description=__doc__.split("\n")[0])
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--agents", nargs="+", default=list(AGENTS))
+    p.add_argument("--configs", nargs="+", default=list(CONFIGS), help="labels of CONFIGS")
     p.add_argument("--out", default="docs/results/ceilings_plant.json")
     args = p.parse_args(argv)
+
+    import gymnasium as gym
 
     import gear_env  # noqa: F401  (registers the ids)
     from agents.evaluate import evaluate
     from gear_env import suite
 
-    seed = suite.get(ENV_ID).eval_seed
+    seed = suite.get(ENV_ID).eval_seed  # TEST_SEED, the eval seed of every test split
     data = {"env_id": ENV_ID, "seed": seed, "episodes": args.episodes, "cells": {}}
     if os.path.exists(args.out):
         with open(args.out) as fh:
             old = json.load(fh)
         if old.get("episodes") == args.episodes and old.get("seed") == seed:
             data = old
-    for label, kw in CONFIGS.items():
+    for label in args.configs:
+        env_id, kw = CONFIGS[label]
         for agent in args.agents:
             key = f"{label} | {agent}"
             if key in data["cells"]:
                 continue
             t0 = time.perf_counter()
-            res = evaluate(agent, env_id=ENV_ID, env_kwargs=kw, episodes=args.episodes,
-                           seed=seed)
-            cell = {"config": label, "env_kwargs": kw, "agent": agent,
+            env = gym.make(env_id, **kw)
+            res = evaluate(_agent(agent, env), env=env, episodes=args.episodes, seed=seed)
+            cell = {"config": label, "env_id": env_id, "env_kwargs": kw, "agent": agent,
                     "regular_fraction": res.regular_fraction,
                     "mean_lyapunov": res.mean_lyapunov, "mean_effort": res.mean_effort,
                     "describe": dict(res.agent), "seconds": time.perf_counter() - t0}
