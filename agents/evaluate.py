@@ -463,13 +463,17 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
     u.record_kpis = True
     obs, info = env.reset(seed=seed)
     params = u.episode_params
-    reference = copy.deepcopy(env)  # the no-control episode of this seed (same Δω stream)
+    # The no-control episode of this seed (same Δω stream) for the engineering KPIs: under
+    # noise="iid-step" a twin env stepped with the neutral action (the Ω of each RK4 step
+    # is not ω0 + a recorded Δω); otherwise the replay at Ω_k = ω0_k + Δω_k.
+    reference = copy.deepcopy(env) if u.config.noise == "iid-step" else None
     _reset_agent(agent, seed, info)
     twin = ClosedLoopTwin(env, agent)
     x0 = np.array(info["state"], dtype=np.float64)
     ret, length, diverged = 0.0, 0, False
     omegas, dxis, om0, dom, efforts, disps, actions = [], [], [], [], [], [], []
     step_omegas = []  # noise="iid-step": the Ω of every RK4 step, for the KPI replay
+    step_deltas = []  # Δω_k of every period (info holds only the last one of a step)
     ppstep = int(u.periods_per_step)
     try:
         while True:
@@ -481,6 +485,7 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
             mf = np.asarray(info["mesh_frequencies"], dtype=np.float64).reshape(-1)
             main_state = u.get_state()
             step_omegas.append(main_state.omegas_step[0])
+            step_deltas.append(main_state.delta[0])
             if twin.ok and not terminated:
                 twin.step(twin_action, main_state, float(np.sum(2.0 * np.pi / mf)))
             actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
@@ -509,7 +514,9 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
             delta_xi=dxi if np.any(dxi > 0) else None,
         )
         lam_closed = twin.exponent
-    engineering = _engineering(reference, x0, om, dxi, step_omegas, params, diverged)
+    free = np.concatenate(om0) + np.concatenate(step_deltas)  # Ω_k without the agent
+    engineering = _engineering(reference, free, x0, om, dxi, step_omegas, params, diverged,
+                               int(u.steps_per_period))
     return Episode(
         seed=seed, ret=ret, length=length, closed_loop_lyapunov=float(lam_closed),
         open_loop_lyapunov=float(lam_open), effort=float(np.mean(efforts)),
@@ -529,17 +536,24 @@ def _replay_levels(x0, om, dxi, step_omegas, params, n):
     return kpis.x13_levels(x13, h, n)
 
 
-def _engineering(reference, x0, om, dxi, step_omegas, params, diverged) -> dict[str, float]:
-    """The episode's engineering KPIs against the no-control run of ``reference``.
+def _engineering(reference, free, x0, om, dxi, step_omegas, params, diverged,
+                 n) -> dict[str, float]:
+    """The episode's engineering KPIs against the no-control episode of the same seed.
 
-    ``reference`` is the env deep-copied right after reset: stepped with the neutral
-    action to its end, it is the no-control episode of the same seed.
+    That episode is the replay at ``free`` (Ω_k = ω0_k + Δω_k, no added damping: the env's
+    Ω without the agent, bit for bit as the env adds them), or, if ``reference`` is given
+    (noise="iid-step"), the env deep-copied right after reset and stepped with the
+    neutral action to its end.
     """
     from agents import kpis
 
+    nan = dict.fromkeys(kpis.LEVEL_KEYS, math.nan)
+    mine = nan if diverged else _replay_levels(x0, om, dxi, step_omegas, params, n)
+    if reference is None:
+        ref = _replay_levels(x0, free, np.zeros_like(free), [], params, n)
+        return {**mine, **{f"nc_{k}": x for k, x in ref.items()}, **kpis.changes(mine, ref)}
     ru = reference.unwrapped
     ru.record_kpis = False
-    n = int(ru.steps_per_period)
     neutral = ru.config.neutral_action().astype(np.float32)
     r_om, r_dxi, r_steps = [], [], []
     r_diverged = False
@@ -552,10 +566,8 @@ def _engineering(reference, x0, om, dxi, step_omegas, params, diverged) -> dict[
         if terminated or truncated:
             r_diverged = bool(info.get("diverged", False))
             break
-    nan = dict.fromkeys(kpis.LEVEL_KEYS, math.nan)
     ref = nan if r_diverged else _replay_levels(x0, np.concatenate(r_om),
                                                 np.concatenate(r_dxi), r_steps, params, n)
-    mine = nan if diverged else _replay_levels(x0, om, dxi, step_omegas, params, n)
     return {**mine, **{f"nc_{k}": x for k, x in ref.items()}, **kpis.changes(mine, ref)}
 
 

@@ -63,8 +63,10 @@ def test_the_replay_is_the_episode_the_env_recorded(control, noise):
     assert got["dte_rms"] == pytest.approx(u.kpis()["dte_rms"], rel=1e-12)
 
 
-def test_evaluate_reports_the_changes_against_no_control_on_the_same_seeds():
-    kw = {"omega0": 1.2, "variance": 0.00522, "max_episode_steps": 24, **FAST}
+@pytest.mark.parametrize("noise", ["iid-period", "iid-step"])
+def test_evaluate_reports_the_changes_against_no_control_on_the_same_seeds(noise):
+    # iid-period: the reference is the replay at ω0 + Δω_k; iid-step: a neutral twin env.
+    kw = {"omega0": 1.2, "variance": 0.00522, "max_episode_steps": 24, "noise": noise, **FAST}
     none = evaluate("no-control", env=gym.make("gear_env/HelicalGear-v0", **kw), episodes=2,
                     seed=3)
     # No control is its own reference: every change is exactly 0.
