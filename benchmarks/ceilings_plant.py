@@ -57,6 +57,22 @@ def _write(path: str, data: dict) -> None:
     os.replace(tmp, path)
 
 
+def table(data: dict) -> str:
+    """The results as a Markdown table: regular fraction (mean effort) per config and agent."""
+    cfgs, agents = [], []
+    for c in data["cells"].values():
+        cfgs += [c["config"]] if c["config"] not in cfgs else []
+        agents += [c["agent"]] if c["agent"] not in agents else []
+    lines = ["| config | " + " | ".join(agents) + " |", "|---" * (len(agents) + 1) + "|"]
+    for cf in cfgs:
+        row = []
+        for a in agents:
+            c = data["cells"].get(f"{cf} | {a}")
+            row.append("–" if c is None else f"{c['regular_fraction']:.2f} ({c['mean_effort']:.3f})")
+        lines.append(f"| {cf} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     """Entry point."""
     p = argparse.ArgumentParser(prog="python benchmarks/ceilings_plant.py",
@@ -65,7 +81,16 @@ def main(argv=None) -> int:
     p.add_argument("--agents", nargs="+", default=list(AGENTS))
     p.add_argument("--configs", nargs="+", default=list(CONFIGS), help="labels of CONFIGS")
     p.add_argument("--out", default="docs/results/ceilings_plant.json")
+    p.add_argument("--table", action="store_true",
+                   help="print the results file as a Markdown table and exit")
     args = p.parse_args(argv)
+    if args.table:
+        with open(args.out) as fh:
+            data = json.load(fh)
+        print(f"Closed-loop regular fraction (mean effort), {data['episodes']} episodes from "
+              f"seed {data['seed']} (python benchmarks/ceilings_plant.py):\n")
+        print(table(data))
+        return 0
 
     import gymnasium as gym
 
