@@ -39,6 +39,15 @@ CEILING_NAMES = ("ogy-saturated", "lqr", "oracle")
 #: Every controller name that reads the env's true state (needs ``env=``).
 PRIVILEGED_NAMES = ("ogy", *CEILING_NAMES)
 
+#: The oracle's neighbourhood radius. The drawn plants of Plant-test have a stronger
+#: instability than the nominal model (unstable multiplier ≈ 3.2 - 3.5 per 4 periods
+#: against 1.62), and the chaotic motion rarely comes within OGY_RADIUS (0.05) of their
+#: orbit: measured on Plant-test-v0 (10 episodes, benchmarks/ceilings_plant.py) the
+#: oracle at radius 0.2 is at least as regular as at 0.05 in every configuration
+#: (docs/results/ceilings_plant.md; at 1 % authority and variance 5.22e-5: 0.5 against
+#: 0.0; radius 0.15 and 0.3 gave 0.6 and 0.5 there).
+ORACLE_RADIUS = 0.2
+
 # Periodic-LQR gains, process-wide, per (EnvInfo, action weight): {(Ω, p, kind): gains}
 # (EnvInfo holds the model and the band, which scales ∂F/∂a).
 # OGY keeps its own per instance; sharing them lets the closed-loop judge's twin and
@@ -128,7 +137,7 @@ class PlantOracle(LQR):
         state_fn: Alternative to ``env`` for the state: a callable returning the (14,) state.
         plant_fn: Alternative to ``env`` for the plant: a callable returning
             ``(ω0, ModelParams)``.
-        radius: Neighbourhood radius.
+        radius: Neighbourhood radius (``ORACLE_RADIUS``, 0.2).
         periods: Periods tried for the orbit, lowest first.
         weight: The LQR action weight.
     """
@@ -137,7 +146,7 @@ class PlantOracle(LQR):
     reads = "model+true state+true plant"
 
     def __init__(self, info: EnvInfo, *, env=None, state_fn=None, plant_fn=None,
-                 radius: float = OGY_RADIUS, periods=OGY_PERIODS, weight: float = 1.0):
+                 radius: float = ORACLE_RADIUS, periods=OGY_PERIODS, weight: float = 1.0):
         super().__init__(info, env=env, state_fn=state_fn, radius=radius, periods=periods,
                          weight=weight)
         if plant_fn is None:

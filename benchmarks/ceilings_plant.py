@@ -35,8 +35,8 @@ CONFIGS = {
 }
 ENV_ID = PLANT
 # "oracle:radius=R": the oracle with neighbourhood radius R (benchmark-only spelling).
-AGENTS = ("lqr", "ogy", "ogy-saturated", "oracle", "oracle:radius=0.2", "no-control",
-          "constant:-1", "constant:1")
+AGENTS = ("lqr", "ogy", "ogy-saturated", "oracle", "oracle:radius=0.05", "oracle:radius=0.2",
+          "no-control", "constant:-1", "constant:1")
 
 
 def _agent(spec: str, env):

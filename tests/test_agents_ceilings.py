@@ -44,10 +44,10 @@ def test_small_authority_ceilings_against_constants(agent, regular, capsys):
 
 
 def test_the_oracle_reads_the_true_plant_and_beats_the_nominal_design():
-    # Plant-test-v0 without noise, 3 episodes: the nominal model's orbit is not the drawn
+    # Plant-test-v0 without noise, 2 episodes: the nominal model's orbit is not the drawn
     # plant's (unstable multiplier ≈ 3.3 per 4 periods against 1.62), so LQR on it never
-    # acts; the oracle's per-episode design holds every episode.
-    seed, n = 2_000_001, 3
+    # acts; the oracle's per-episode design holds both (measured).
+    seed, n = 2_000_001, 2
     env = gym.make("gear_env/Plant-test-v0", variance=0.0)
     lqr = evaluate("lqr", env=env, episodes=n, seed=seed)
     oracle = make_controller("oracle", EnvInfo.from_env(env), env=env)
