@@ -76,14 +76,18 @@ def x13_levels(x13, h, steps_per_period: int) -> dict[str, float]:
     n = int(steps_per_period)
     if x13.size == 0 or x13.size % n or not np.all(np.isfinite(x13)):
         return dict.fromkeys(LEVEL_KEYS, math.nan)
-    big_t = h.sum()
-    mean = float(np.dot(h, x13) / big_t)
-    var = max(float(np.dot(h, x13 * x13) / big_t) - mean * mean, 0.0)
+    # numpy's own (pairwise) sums, not np.dot: BLAS' summation order depends on its
+    # threads, and the results must be bit-identical on every backend (local, Ray).
+    big_t = float(np.sum(h))
+    hx = h * x13
+    mean = float(np.sum(hx)) / big_t
+    var = max(float(np.sum(hx * x13)) / big_t - mean * mean, 0.0)
     theta = 2.0 * math.pi * (np.arange(x13.size) % n + 1) / n
     out = {"dte_rms": math.sqrt(var)}
     for k, key in ((1, "x13_1x"), (2, "x13_2x")):
-        c = np.dot(h * x13, np.exp(-1j * k * theta)) / big_t
-        out[key] = float(2.0 * abs(c))
+        re = float(np.sum(hx * np.cos(k * theta))) / big_t
+        im = float(np.sum(hx * np.sin(k * theta))) / big_t
+        out[key] = 2.0 * math.hypot(re, im)
     return out
 
 
