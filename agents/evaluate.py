@@ -1,9 +1,14 @@
 """One evaluation protocol for trained models and classical controllers alike.
 
     python -m agents.evaluate --agent {no-control,random,static-detuning,max-damping,
-        delayed-feedback,ogy,constant:A,sb3:DIR} --env gear_env/HelicalGear-v0
+        delayed-feedback,ogy,ogy-saturated,lqr,oracle,constant:A,sb3:DIR}
+        --env gear_env/HelicalGear-v0
         [--env-kwargs omega0=1.2 variance=0.00522 ...] --episodes N --seed S [--json]
         [--plot out.png]
+
+``ogy``, ``ogy-saturated``, ``lqr`` and ``oracle`` are privileged ceilings
+(``agents.controllers.ceilings``): they read the env's true 14-state, and the oracle the episode's
+true plant.
 
 Episode i is ``env.reset(seed=S + i)``, so an evaluation is deterministic for its seed;
 the default seed (``agents.envs.HELD_OUT_SEED``) is far from every training seed.
@@ -33,12 +38,24 @@ dynamic transmission error), ``contact_loss`` (fraction of time with |x13| <= b)
 ``backside_impacts`` (fraction with x13 < -b) and ``peak_mesh_force`` (max |k71 κ f(x13)
 + 2 (ξ71 + Δξ) x14|).
 
+**Engineering KPIs** against no control, on the same seed (``agents.kpis``): the env
+is deep-copied right after reset and stepped with the neutral action to the episode's
+end, which is the no-control episode of that seed (same warm-up, same Δω stream). Both
+episodes are replayed exactly from the state at the end of warm-up with
+``gear_env.dynamics.time_history`` under their recorded Ω_k and Δξ_k, and from the RK4
+step-end samples of x13 over the controlled periods come ``dte_rms``, ``x13_1x`` and
+``x13_2x`` (the amplitude of x13's Fourier component at 1x and 2x the mesh frequency)
+and the paired changes ``dte_rms_change_pct`` (%) and ``x13_1x_change_db``,
+``x13_2x_change_db`` (dB). Per episode under ``"per_episode_engineering"``; the means
+over the episodes under ``"engineering"`` and as ``mean_<key>``.
+
 With ``--json`` the last line of stdout is one JSON object::
 
     {"mean_return", "std_return", "regular_fraction", "mean_lyapunov",
      "open_loop_regular_fraction", "mean_open_loop_lyapunov", "mean_effort",
      "mean_dispersion", "mean_dte_rms", "mean_contact_loss", "mean_backside_impacts",
-     "mean_peak_mesh_force", "episodes", ...}
+     "mean_peak_mesh_force", "mean_dte_rms_change_pct", "mean_x13_1x_change_db",
+     "mean_x13_2x_change_db", "episodes", ...}
 
 ``mean_lyapunov`` is the mean closed-loop exponent; ``mean_effort`` the mean of the
 env's ``info["effort"]`` over all steps, ``mean_dispersion`` that of
@@ -60,7 +77,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.controllers import CONTROLLER_NAMES, EnvInfo, make_controller
+from agents.controllers import CONTROLLER_NAMES, PRIVILEGED_NAMES, EnvInfo, make_controller
 from agents.envs import DEFAULT_ENV_ID, HELD_OUT_SEED, make_env, parse_env_kwargs
 from gear_env import _validate as v
 from gear_env.analysis.plotting import pyplot, save_figure
@@ -83,9 +100,17 @@ JSON_KEYS = (
     "mean_contact_loss",
     "mean_backside_impacts",
     "mean_peak_mesh_force",
+    "mean_dte_rms_change_pct",
+    "mean_x13_1x_change_db",
+    "mean_x13_2x_change_db",
     "episodes",
 )
 KPI_KEYS = ("dte_rms", "contact_loss", "backside_impacts", "peak_mesh_force")
+# The engineering KPIs against no control on the same seed (agents.kpis): the paired
+# changes are top-level JSON keys (mean_<key>); all of them are under "engineering".
+ENGINEERING_KEYS = ("dte_rms_change_pct", "x13_1x_change_db", "x13_2x_change_db")
+ENGINEERING_ALL = (*ENGINEERING_KEYS, "dte_rms", "x13_1x", "x13_2x", "nc_dte_rms",
+                   "nc_x13_1x", "nc_x13_2x")
 # Initial and renormalised closed-loop separation. The observation is float32 (relative
 # resolution 6e-8, entries O(1) at scale 1/0.5 per half backlash), so a displacement of
 # the analysis' 1e-8 would mostly not reach the agent and the closed loop would read as
@@ -184,8 +209,8 @@ def parse_agent(spec: str, env, **options):
     if spec not in CONTROLLER_NAMES or spec == "constant":
         names = ", ".join(n for n in CONTROLLER_NAMES if n != "constant")
         raise ValueError(f"`--agent` must be one of {names}, constant:A or sb3:DIR, got {spec!r}.")
-    if spec == "ogy":  # model-based: reads the env's 14-state (agents.controllers.OGY)
-        return make_controller("ogy", info, env=env)
+    if spec in PRIVILEGED_NAMES:  # read the env's true 14-state
+        return make_controller(spec, info, env=env)
     allowed = {"random": ("seed",), "delayed-feedback": ("gain", "delay")}.get(spec, ())
     return make_controller(spec, info, **{k: x for k, x in options.items() if k in allowed})
 
@@ -216,6 +241,10 @@ class Episode:
         actions: (steps, act_dim).
         params: The episode's ``ModelParams`` (``plant=`` draws included), which the
             open-loop replay and the plot integrate.
+        engineering: ``agents.kpis``' levels of the episode (``dte_rms``, ``x13_1x``,
+            ``x13_2x``), those of the no-control episode of the same seed (``nc_``
+            prefix) and the changes (``dte_rms_change_pct``, ``x13_1x_change_db``,
+            ``x13_2x_change_db``); NaN where the episode diverged.
     """
 
     seed: int
@@ -234,6 +263,7 @@ class Episode:
     delta_omega: np.ndarray
     actions: np.ndarray
     params: Any = None
+    engineering: Mapping[str, float] = dataclasses.field(default_factory=dict)
 
     @property
     def lyapunov(self) -> float:
@@ -263,6 +293,9 @@ class EvaluationResult:
         mean_effort: Mean of the env's effort term over all steps.
         mean_dispersion: Mean of the env's dispersion over all steps.
         mean_kpis: Means over the episodes of the physical KPIs (None if none finite).
+        mean_engineering: Means over the episodes of the per-episode engineering KPIs
+            (``agents.kpis``: levels, no-control levels and the paired changes in % and
+            dB; None if none finite).
         episodes: Number of episodes.
         seed: Seed of the first episode.
         agent: The agent's description.
@@ -278,6 +311,7 @@ class EvaluationResult:
     mean_effort: float
     mean_dispersion: float
     mean_kpis: Mapping[str, float | None]
+    mean_engineering: Mapping[str, float | None]
     episodes: int
     seed: int
     agent: Mapping[str, Any]
@@ -301,6 +335,8 @@ class EvaluationResult:
         }
         for key in KPI_KEYS:
             out[f"mean_{key}"] = self.mean_kpis[key]
+        for key in ENGINEERING_KEYS:
+            out[f"mean_{key}"] = self.mean_engineering[key]
         out.update({
             "episodes": self.episodes,
             "seed": self.seed,
@@ -309,6 +345,9 @@ class EvaluationResult:
             "closed_loop_lyapunov": [finite(e.closed_loop_lyapunov) for e in self.per_episode],
             "open_loop_lyapunov": [finite(e.open_loop_lyapunov) for e in self.per_episode],
             "diverged": sum(e.diverged for e in self.per_episode),
+            "engineering": {k: self.mean_engineering[k] for k in ENGINEERING_ALL},
+            "per_episode_engineering": [{k: finite(e.engineering.get(k)) for k in
+                                         ENGINEERING_ALL} for e in self.per_episode],
         })
         return out
 
@@ -415,17 +454,25 @@ def _predict_pair(agent, twin_agent, obs, twin_obs, deterministic):
 
 def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode:
     """Roll one episode of ``agent`` in ``env`` from ``reset(seed=seed)`` and score it."""
+    import copy
+
     from gear_env.analysis.lyapunov import finite_time_lyapunov
 
     u = env.unwrapped
     u.record_kpis = True
     obs, info = env.reset(seed=seed)
     params = u.episode_params
+    # The no-control episode of this seed (same Δω stream) for the engineering KPIs: under
+    # noise="iid-step" a twin env stepped with the neutral action (the Ω of each RK4 step
+    # is not ω0 + a recorded Δω); otherwise the replay at Ω_k = ω0_k + Δω_k.
+    reference = copy.deepcopy(env) if u.config.noise == "iid-step" else None
     _reset_agent(agent, seed, info)
     twin = ClosedLoopTwin(env, agent)
     x0 = np.array(info["state"], dtype=np.float64)
     ret, length, diverged = 0.0, 0, False
     omegas, dxis, om0, dom, efforts, disps, actions = [], [], [], [], [], [], []
+    step_omegas = []  # noise="iid-step": the Ω of every RK4 step, for the KPI replay
+    step_deltas = []  # Δω_k of every period (info holds only the last one of a step)
     ppstep = int(u.periods_per_step)
     try:
         while True:
@@ -435,8 +482,11 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
             ret += float(reward)
             length += 1
             mf = np.asarray(info["mesh_frequencies"], dtype=np.float64).reshape(-1)
+            main_state = u.get_state()
+            step_omegas.append(main_state.omegas_step[0])
+            step_deltas.append(main_state.delta[0])
             if twin.ok and not terminated:
-                twin.step(twin_action, u.get_state(), float(np.sum(2.0 * np.pi / mf)))
+                twin.step(twin_action, main_state, float(np.sum(2.0 * np.pi / mf)))
             actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
             omegas.append(mf)
             dxis.append(np.broadcast_to(np.asarray(info["delta_xi"], dtype=np.float64)
@@ -463,13 +513,61 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
             delta_xi=dxi if np.any(dxi > 0) else None,
         )
         lam_closed = twin.exponent
+    free = np.concatenate(om0) + np.concatenate(step_deltas)  # Ω_k without the agent
+    engineering = _engineering(reference, free, x0, om, dxi, step_omegas, params, diverged,
+                               int(u.steps_per_period))
     return Episode(
         seed=seed, ret=ret, length=length, closed_loop_lyapunov=float(lam_closed),
         open_loop_lyapunov=float(lam_open), effort=float(np.mean(efforts)),
         dispersion=float(np.mean(disps)), diverged=diverged, kpis=kpis, x0=x0, omegas=om,
         delta_xi=dxi, omega0=np.concatenate(om0), delta_omega=np.concatenate(dom),
-        actions=np.array(actions), params=params,
+        actions=np.array(actions), params=params, engineering=engineering,
     )
+
+
+def _replay_levels(x0, om, dxi, step_omegas, params, n):
+    """``agents.kpis.x13_levels`` of an exact replay of recorded periods."""
+    from agents import kpis
+
+    if step_omegas and step_omegas[0].shape[-1] > 0:  # noise="iid-step"
+        om = np.concatenate(step_omegas)
+    x13, h = kpis.replay_x13(x0, om, dxi, params, n)
+    return kpis.x13_levels(x13, h, n)
+
+
+def _engineering(reference, free, x0, om, dxi, step_omegas, params, diverged,
+                 n) -> dict[str, float]:
+    """The episode's engineering KPIs against the no-control episode of the same seed.
+
+    That episode is the replay at ``free`` (Ω_k = ω0_k + Δω_k, no added damping: the env's
+    Ω without the agent, bit for bit as the env adds them), or, if ``reference`` is given
+    (noise="iid-step"), the env deep-copied right after reset and stepped with the
+    neutral action to its end.
+    """
+    from agents import kpis
+
+    nan = dict.fromkeys(kpis.LEVEL_KEYS, math.nan)
+    mine = nan if diverged else _replay_levels(x0, om, dxi, step_omegas, params, n)
+    if reference is None:
+        ref = _replay_levels(x0, free, np.zeros_like(free), [], params, n)
+        return {**mine, **{f"nc_{k}": x for k, x in ref.items()}, **kpis.changes(mine, ref)}
+    ru = reference.unwrapped
+    ru.record_kpis = False
+    neutral = ru.config.neutral_action().astype(np.float32)
+    r_om, r_dxi, r_steps = [], [], []
+    r_diverged = False
+    while True:
+        _, _, terminated, truncated, info = reference.step(neutral)
+        s = ru.get_state()
+        r_om.append(s.omegas[0].copy())
+        r_dxi.append(np.broadcast_to(s.dxi[0], s.omegas[0].shape))
+        r_steps.append(s.omegas_step[0])
+        if terminated or truncated:
+            r_diverged = bool(info.get("diverged", False))
+            break
+    ref = nan if r_diverged else _replay_levels(x0, np.concatenate(r_om),
+                                                np.concatenate(r_dxi), r_steps, params, n)
+    return {**mine, **{f"nc_{k}": x for k, x in ref.items()}, **kpis.changes(mine, ref)}
 
 
 def evaluate(
@@ -532,6 +630,8 @@ def evaluate(
         mean_effort=float(np.mean([e.effort for e in eps])),
         mean_dispersion=float(np.mean([e.dispersion for e in eps])),
         mean_kpis={k: _mean_finite([e.kpis[k] for e in eps]) for k in KPI_KEYS},
+        mean_engineering={k: _mean_finite([e.engineering.get(k) for e in eps])
+                          for k in ENGINEERING_ALL},
         episodes=episodes,
         seed=seed,
         agent=describe,

@@ -26,6 +26,12 @@ name                      reads                 what it does
                                                 14-state on the stable manifold of an
                                                 unstable periodic orbit when it comes
                                                 near (``gear_env.analysis.upo``)
+``ogy-saturated``         model+true state      OGY with kicks beyond the band clipped
+                                                to it instead of skipped
+``lqr``                   model+true state      periodic LQR on all 14 states around the
+                                                nominal model's unstable orbit
+``oracle``                model+true state+     periodic LQR designed per episode on the
+                          true plant            episode's true drawn plant and ω0
 ========================  ====================  =========================================
 
 The package is split by what a controller reads (``reads``, one of ``READS``; the
@@ -35,7 +41,8 @@ observation (and, through the optional ``on_reset(info)`` hook that ``agents.eva
 calls, the reset ``info``), decoding it with :class:`EnvInfo`, which takes the
 observation layout from the env itself; :mod:`agents.controllers.privileged` the
 model-based ones (``static-detuning``; ``ogy`` also reads the env's full 14-state).
-:mod:`agents.controllers.base` holds :class:`Controller` and :class:`EnvInfo`.
+:mod:`agents.controllers.ceilings` the privileged ceilings that define a suite split's
+score of 1 (``ogy-saturated``, ``lqr``, ``oracle``). :mod:`agents.controllers.base` holds :class:`Controller` and :class:`EnvInfo`.
 """
 
 from __future__ import annotations
@@ -59,6 +66,8 @@ from agents.controllers.privileged import (
     ogy_design,
     static_design,
 )
+from agents.controllers.ceilings import CLASSES as CEILINGS
+from agents.controllers.ceilings import LQR, PlantOracle, SaturatedOGY
 from gear_env import _validate as v
 
 #: The controllers by CLI name, in the order of the suite tables.
@@ -70,13 +79,17 @@ REGISTRY: dict[str, type[Controller]] = {
     "max-damping": MaxDamping,
     "delayed-feedback": DelayedFeedback,
     "ogy": OGY,
+    **CEILINGS,  # the privileged ceilings: ogy-saturated, lqr, oracle
 }
 CONTROLLER_NAMES = tuple(REGISTRY)
+#: The controllers that read the env's true state each step (built with ``env=``).
+PRIVILEGED_NAMES = tuple(n for n, cls in REGISTRY.items() if "true state" in cls.reads)
 #: What each controller reads (its class attribute ``reads``), by CLI name.
 CONTROLLER_READS = {name: cls.reads for name, cls in REGISTRY.items()}
 
 __all__ = [
-    "CONTROLLER_NAMES", "CONTROLLER_READS", "OGY", "OGY_PERIODS", "OGY_RADIUS", "READS",
+    "CONTROLLER_NAMES", "CONTROLLER_READS", "LQR", "OGY", "PRIVILEGED_NAMES", "PlantOracle",
+    "SaturatedOGY", "OGY_PERIODS", "OGY_RADIUS", "READS",
     "REGISTRY", "ConstantController", "Controller", "DelayedFeedback", "EnvInfo",
     "MaxDamping", "NoControl", "OGYDesign", "RandomController", "StaticDetuning",
     "clear_ogy_cache", "clear_static_cache", "make_controller", "ogy_design",

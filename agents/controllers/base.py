@@ -18,7 +18,7 @@ import numpy as np
 #: What a controller may read, from least to most privileged: the observation only
 #: (and the reset ``info``), the model (the env's ModelParams and its analysis), the
 #: model and the env's true 14-state, or the true plant of the episode.
-READS = ("observation", "model", "model+true state", "true plant")
+READS = ("observation", "model", "model+true state", "model+true state+true plant")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -218,6 +218,7 @@ class EnvConfig:
     observe: str = "full"
     sensor_noise: float = 0.0
     rate_limit: float | None = None
+    observe_plant: bool = False
 
     @classmethod
     def build(cls, **kw: Any) -> EnvConfig:
@@ -259,6 +260,12 @@ class EnvConfig:
         rate_limit = kw.get("rate_limit")
         if rate_limit is not None:
             rate_limit = v.positive("rate_limit", rate_limit)
+        observe_plant = kw.get("observe_plant", False)
+        if not isinstance(observe_plant, (bool, np.bool_)):
+            raise ValueError(f"`observe_plant` must be True or False, got {observe_plant!r}.")
+        if observe_plant and not kw.get("plant"):
+            raise ValueError("`observe_plant` needs a plant= to draw and show, got "
+                             f"plant={kw.get('plant')!r}.")
         cfg = cls(
             control=control,
             omega0=omega0,
@@ -283,6 +290,7 @@ class EnvConfig:
             observe=v.choice("observe", kw.get("observe", "full"), OBSERVE_MODES),
             sensor_noise=v.nonnegative("sensor_noise", kw.get("sensor_noise", 0.0)),
             rate_limit=rate_limit,
+            observe_plant=bool(observe_plant),
         )
         return cfg
 
@@ -312,10 +320,18 @@ class EnvConfig:
 
     @property
     def obs_dim(self) -> int:
-        """Observation length: 2 K points, the last action, ω0 and D ("x13": K, a, ω0)."""
+        """Observation length: 2 K points, the last action, ω0 and D ("x13": K, a, ω0).
+
+        With ``observe_plant`` the plant draws (`plant_observation`) follow.
+        """
         if self.observe == "x13":
-            return self.history + self.n_act + 1
-        return self.full_obs_dim
+            return self.history + self.n_act + 1 + self.plant_obs_dim
+        return self.full_obs_dim + self.plant_obs_dim
+
+    @property
+    def plant_obs_dim(self) -> int:
+        """Entries of the drawn plant in the observation: one per ``plant=`` key, or 0."""
+        return len(self.plant) if self.observe_plant else 0
 
     @property
     def full_obs_dim(self) -> int:
@@ -356,6 +372,7 @@ class EnvConfig:
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Low and high float32 bounds of the observation (see the env's table)."""
         k, na = self.history, self.n_act
+        # The plant entries (observe_plant) are the last ones, in [-1, 1].
         if self.observe == "x13":
             low = np.full(self.obs_dim, -1.0, dtype=np.float32)
             high = np.full(self.obs_dim, 1.0, dtype=np.float32)
@@ -372,6 +389,8 @@ class EnvConfig:
         high[2 * k + na] = 1.0
         low[2 * k + na + 1] = 0.0
         high[2 * k + na + 1] = D_MAX
+        low[self.full_obs_dim :] = -1.0
+        high[self.full_obs_dim :] = 1.0
         return low, high
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from gear_env import _validate as v
 from gear_env.envs.config import (
     NOISE_BLOCK,
+    PLANT_KEYS,
     VARIANCE_MAX,
     WINDOW_STEP,
     EnvConfig,
@@ -43,6 +44,24 @@ def sample_plant(cfg: EnvConfig, rng: np.random.Generator, base: ModelParams):
     modes = cfg.stiffness_modes
     row = int(rng.integers(len(modes))) if "stiffness" in spec else 0
     return plant_params(base, mu, scale, f_at, modes[row]), (mu, scale, f_at, row)
+
+
+def plant_observation(cfg: EnvConfig, draws) -> np.ndarray:
+    """The drawn plant as ``observe_plant`` shows it: one entry per ``plant=`` key, in [-1, 1].
+
+    In the order of PLANT_KEYS: a range (lo, hi) maps its draw to 2 (x - lo)/(hi - lo) - 1
+    (0 where lo = hi); the stiffness mode, row r of m modes, to 2 r/(m - 1) - 1 (0 for one
+    mode). ``draws`` is ``(μ, xi_scale, f_at, row)`` as ``EnvState.plant`` keeps it.
+    """
+    values = dict(zip(PLANT_KEYS, draws, strict=True))
+    out = np.empty(len(cfg.plant), dtype=np.float32)
+    for j, (key, spec) in enumerate(cfg.plant):
+        if key == "stiffness":
+            lo, hi, x = 0.0, float(len(spec) - 1), float(values[key])
+        else:
+            (lo, hi), x = spec, float(values[key])
+        out[j] = 0.0 if hi <= lo else min(max(2.0 * (x - lo) / (hi - lo) - 1.0, -1.0), 1.0)
+    return out
 
 
 def plant_params(base: ModelParams, mu: float, xi_scale: float, f_at: float,

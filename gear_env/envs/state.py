@@ -25,7 +25,13 @@ from gear_env.envs.config import (
     POINT_BOUND,
     EnvConfig,
 )
-from gear_env.envs.episodes import noise_block, plant_params, sample_episode, sample_plant
+from gear_env.envs.episodes import (
+    noise_block,
+    plant_observation,
+    plant_params,
+    sample_episode,
+    sample_plant,
+)
 from gear_env.params import ModelParams
 
 
@@ -349,6 +355,8 @@ class Core:
             if self.sensed:
                 s.snoise[i] = s.srng[i].normal(0.0, cfg.sensor_noise, cfg.history)
                 sense(cfg, s, i)
+            if cfg.observe_plant:  # the tail of the row, which no step writes
+                s.obs[i, cfg.obs_dim - cfg.plant_obs_dim :] = plant_observation(cfg, s.plant[i])
         return pts, omegas, delta
 
     def _obs_row(self, i: int) -> np.ndarray:

@@ -1,0 +1,129 @@
+"""The privileged ceilings on the Plant task: closed-loop regular fraction per controller.
+
+    python benchmarks/ceilings_plant.py [--episodes 10] [--out docs/results/ceilings_plant.json]
+        [--agents lqr ogy ogy-saturated oracle no-control constant:-1 constant:1]
+
+Configurations: ``gear_env/Plant-test-v0`` as registered (ω0 ~ U(1.19, 1.23), variance
+0.00522, max detuning 5 %, the held-out plant ranges), the same with max detuning 1 %
+and variance 5.22e-5 (issue 20's small-authority regime), both without noise, and
+``Fixed-test-v0`` (ω0 = 1.2, nominal plant) at 1 % and 5.22e-5 for comparison. Each agent is scored by
+``agents.evaluate.evaluate`` (the closed-loop judge) over ``--episodes`` episodes from the
+split's eval seed, so every agent sees the same episodes. The results file is written
+atomically after every cell and a rerun skips the cells it already holds (resume after a
+kill).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+PLANT = "gear_env/Plant-test-v0"
+# label: (env id, env keywords)
+CONFIGS = {
+    "Plant-test-v0": (PLANT, {}),
+    "Plant-test-v0, max_detuning 0.01, variance 5.22e-5": (PLANT, {"max_detuning": 0.01,
+                                                                   "variance": 5.22e-5}),
+    "Plant-test-v0, variance 0": (PLANT, {"variance": 0.0}),
+    "Plant-test-v0, max_detuning 0.01, variance 0": (PLANT, {"max_detuning": 0.01,
+                                                             "variance": 0.0}),
+    "Fixed-test-v0, max_detuning 0.01, variance 5.22e-5": (
+        "gear_env/Fixed-test-v0", {"max_detuning": 0.01, "variance": 5.22e-5}),
+}
+ENV_ID = PLANT
+# "oracle:radius=R": the oracle with neighbourhood radius R (benchmark-only spelling).
+AGENTS = ("lqr", "ogy", "ogy-saturated", "oracle", "oracle:radius=0.05", "oracle:radius=0.2",
+          "no-control", "constant:-1", "constant:1")
+
+
+def _agent(spec: str, env):
+    """An ``agents.evaluate`` agent spec, or ``oracle:radius=R``."""
+    if spec.startswith("oracle:radius="):
+        from agents.controllers.ceilings import PlantOracle
+        from agents.controllers import EnvInfo
+
+        return PlantOracle(EnvInfo.from_env(env), env=env,
+                           radius=float(spec.split("=", 1)[1]))
+    return spec
+
+
+def _write(path: str, data: dict) -> None:
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=1)
+    os.replace(tmp, path)
+
+
+def table(data: dict) -> str:
+    """The results as a Markdown table: regular fraction (mean effort) per config and agent."""
+    cfgs, agents = [], []
+    for c in data["cells"].values():
+        cfgs += [c["config"]] if c["config"] not in cfgs else []
+        agents += [c["agent"]] if c["agent"] not in agents else []
+    lines = ["| config | " + " | ".join(agents) + " |", "|---" * (len(agents) + 1) + "|"]
+    for cf in cfgs:
+        row = []
+        for a in agents:
+            c = data["cells"].get(f"{cf} | {a}")
+            row.append("–" if c is None else f"{c['regular_fraction']:.2f} ({c['mean_effort']:.3f})")
+        lines.append(f"| {cf} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    """Entry point."""
+    p = argparse.ArgumentParser(prog="python benchmarks/ceilings_plant.py",
+                                description=__doc__.split("\n")[0])
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--agents", nargs="+", default=list(AGENTS))
+    p.add_argument("--configs", nargs="+", default=list(CONFIGS), help="labels of CONFIGS")
+    p.add_argument("--out", default="docs/results/ceilings_plant.json")
+    p.add_argument("--table", action="store_true",
+                   help="print the results file as a Markdown table and exit")
+    args = p.parse_args(argv)
+    if args.table:
+        with open(args.out) as fh:
+            data = json.load(fh)
+        print(f"Closed-loop regular fraction (mean effort), {data['episodes']} episodes from "
+              f"seed {data['seed']} (python benchmarks/ceilings_plant.py):\n")
+        print(table(data))
+        return 0
+
+    import gymnasium as gym
+
+    import gear_env  # noqa: F401  (registers the ids)
+    from agents.evaluate import evaluate
+    from gear_env import suite
+
+    seed = suite.get(ENV_ID).eval_seed  # TEST_SEED, the eval seed of every test split
+    data = {"env_id": ENV_ID, "seed": seed, "episodes": args.episodes, "cells": {}}
+    if os.path.exists(args.out):
+        with open(args.out) as fh:
+            old = json.load(fh)
+        if old.get("episodes") == args.episodes and old.get("seed") == seed:
+            data = old
+    for label in args.configs:
+        env_id, kw = CONFIGS[label]
+        for agent in args.agents:
+            key = f"{label} | {agent}"
+            if key in data["cells"]:
+                continue
+            t0 = time.perf_counter()
+            env = gym.make(env_id, **kw)
+            res = evaluate(_agent(agent, env), env=env, episodes=args.episodes, seed=seed)
+            cell = {"config": label, "env_id": env_id, "env_kwargs": kw, "agent": agent,
+                    "regular_fraction": res.regular_fraction,
+                    "mean_lyapunov": res.mean_lyapunov, "mean_effort": res.mean_effort,
+                    "describe": dict(res.agent), "seconds": time.perf_counter() - t0}
+            data["cells"][key] = cell
+            _write(args.out, data)
+            print(f"{label:<52} {agent:<14} regular {res.regular_fraction:.2f}  "
+                  f"effort {res.mean_effort:.3f}  ({cell['seconds']:.0f} s)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
