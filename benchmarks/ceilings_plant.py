@@ -42,8 +42,8 @@ AGENTS = ("lqr", "ogy", "ogy-saturated", "oracle", "oracle:radius=0.05", "oracle
 def _agent(spec: str, env):
     """An ``agents.evaluate`` agent spec, or ``oracle:radius=R``."""
     if spec.startswith("oracle:radius="):
-        from agents.controllers.ceilings import PlantOracle
         from agents.controllers import EnvInfo
+        from agents.controllers.ceilings import PlantOracle
 
         return PlantOracle(EnvInfo.from_env(env), env=env,
                            radius=float(spec.split("=", 1)[1]))

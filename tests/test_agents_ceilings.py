@@ -1,4 +1,4 @@
-"""The privileged ceilings (agents.controllers.ceilings) through agents.evaluate, on cases with known outcomes.
+"""The privileged ceilings (agents.controllers.ceilings) through agents.evaluate: known outcomes.
 
 At ω0 = 1.2 with 1 % authority and no noise (one episode is the whole distribution at
 variance 0), periodic LQR and saturated OGY hold the period-4 orbit while classic OGY
@@ -14,9 +14,8 @@ import gymnasium as gym
 import pytest
 
 import gear_env  # noqa: F401  (registers the ids)
-from agents.controllers import PRIVILEGED_NAMES
+from agents.controllers import CONTROLLER_NAMES, PRIVILEGED_NAMES, EnvInfo, make_controller
 from agents.controllers.ceilings import PlantOracle
-from agents.controllers import CONTROLLER_NAMES, EnvInfo, make_controller
 from agents.evaluate import evaluate, main
 
 SMALL = ["omega0=1.2", "max_detuning=0.01", "variance=0"]

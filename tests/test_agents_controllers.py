@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import gear_env  # noqa: F401  (registers the env)
-from agents.controllers import PRIVILEGED_NAMES
 from agents.controllers import (
     CONTROLLER_NAMES,
+    PRIVILEGED_NAMES,
     DelayedFeedback,
     EnvInfo,
     make_controller,

@@ -42,12 +42,15 @@ calls, the reset ``info``), decoding it with :class:`EnvInfo`, which takes the
 observation layout from the env itself; :mod:`agents.controllers.privileged` the
 model-based ones (``static-detuning``; ``ogy`` also reads the env's full 14-state).
 :mod:`agents.controllers.ceilings` the privileged ceilings that define a suite split's
-score of 1 (``ogy-saturated``, ``lqr``, ``oracle``). :mod:`agents.controllers.base` holds :class:`Controller` and :class:`EnvInfo`.
+score of 1 (``ogy-saturated``, ``lqr``, ``oracle``). :mod:`agents.controllers.base`
+holds :class:`Controller` and :class:`EnvInfo`.
 """
 
 from __future__ import annotations
 
 from agents.controllers.base import READS, Controller, EnvInfo
+from agents.controllers.ceilings import CLASSES as CEILINGS
+from agents.controllers.ceilings import LQR, PlantOracle, SaturatedOGY
 from agents.controllers.observation import (
     ConstantController,
     DelayedFeedback,
@@ -66,8 +69,6 @@ from agents.controllers.privileged import (
     ogy_design,
     static_design,
 )
-from agents.controllers.ceilings import CLASSES as CEILINGS
-from agents.controllers.ceilings import LQR, PlantOracle, SaturatedOGY
 from gear_env import _validate as v
 
 #: The controllers by CLI name, in the order of the suite tables.
