@@ -21,6 +21,12 @@ name                      what it does
 ``ogy``                   model-based OGY: small kicks that put the full 14-state on the
                           stable manifold of an unstable periodic orbit when it comes
                           near (``gear_env.analysis.upo``); needs the env's state
+``best-constant``         the best constant of a grid, chosen on the train split
+                          (``agents.best_constant``)
+``ogy-delay``             data-driven OGY in delay coordinates of the observed x13,
+                          identified on the train split (``agents.ogy_delay``)
+``extremum-seeking``      perturbation extremum seeking of the detuning on the observed
+                          dispersion (``agents.extremum_seeking``)
 ========================  ==============================================================
 
 The controllers read only the observation (and, through the optional ``on_reset(info)``
@@ -49,6 +55,10 @@ CONTROLLER_NAMES = (
     "max-damping",
     "delayed-feedback",
     "ogy",
+    # Observation-only baselines tuned on the train split (issue 20, item 5).
+    "best-constant",
+    "ogy-delay",
+    "extremum-seeking",
 )
 
 
@@ -913,5 +923,19 @@ def make_controller(name: str, info: EnvInfo, **options) -> Controller:
         "max-damping": MaxDamping,
         "delayed-feedback": DelayedFeedback,
         "ogy": OGY,
-    }[name]
+    }.get(name)
+    if cls is None:  # the observation-only baselines live in their own modules
+        from agents.best_constant import BestConstant
+        from agents.extremum_seeking import ExtremumSeeking
+        from agents.ogy_delay import OGYDelay
+
+        cls = {"best-constant": BestConstant, "ogy-delay": OGYDelay,
+               "extremum-seeking": ExtremumSeeking}[name]
+    import inspect
+
+    takes = [k for k in inspect.signature(cls.__init__).parameters if k not in ("self", "info")]
+    for key in options:
+        if key not in takes:
+            raise ValueError(f"`{key}` is not an option of agent {name!r}; expected one of "
+                             f"{', '.join(takes) or 'none'}.")
     return cls(info, **options)

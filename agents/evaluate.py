@@ -1,9 +1,9 @@
 """One evaluation protocol for trained models and classical controllers alike.
 
     python -m agents.evaluate --agent {no-control,random,static-detuning,max-damping,
-        delayed-feedback,ogy,constant:A,sb3:DIR} --env gear_env/HelicalGear-v0
-        [--env-kwargs omega0=1.2 variance=0.00522 ...] --episodes N --seed S [--json]
-        [--plot out.png]
+        delayed-feedback,ogy,best-constant,ogy-delay,extremum-seeking,constant:A,sb3:DIR}
+        --env gear_env/HelicalGear-v0 [--env-kwargs omega0=1.2 variance=0.00522 ...]
+        [--agent-kwargs grid=11 ...] --episodes N --seed S [--json] [--plot out.png]
 
 Episode i is ``env.reset(seed=S + i)``, so an evaluation is deterministic for its seed;
 the default seed (``agents._common.HELD_OUT_SEED``) is far from every training seed.
@@ -69,6 +69,9 @@ from gear_env.analysis.plotting import pyplot, save_figure
 # evaluated with its training values of these unless ``--env-kwargs`` says otherwise.
 MODEL_KEYS = ("control", "history", "periods_per_step", "steps_per_period", "max_detuning",
               "max_damping", "dispersion_window")
+
+# Observation-only baselines that tune on the train split of the env they are given.
+TUNED_ON_TRAIN = ("best-constant", "ogy-delay")
 
 JSON_KEYS = (
     "mean_return",
@@ -186,6 +189,10 @@ def parse_agent(spec: str, env, **options):
         raise ValueError(f"`--agent` must be one of {names}, constant:A or sb3:DIR, got {spec!r}.")
     if spec == "ogy":  # model-based: reads the env's 14-state (agents.controllers.OGY)
         return make_controller("ogy", info, env=env)
+    if spec in TUNED_ON_TRAIN:  # observation-only, tuned on the env's train split
+        return make_controller(spec, info, env=env, **options)
+    if spec == "extremum-seeking":
+        return make_controller(spec, info, **options)
     allowed = {"random": ("seed",), "delayed-feedback": ("gain", "delay")}.get(spec, ())
     return make_controller(spec, info, **{k: x for k, x in options.items() if k in allowed})
 
@@ -624,6 +631,9 @@ def build_parser():
                         f"{HELD_OUT_SEED}; held out from training)")
     p.add_argument("--gain", type=float, default=None, help="delayed-feedback gain K")
     p.add_argument("--delay", type=int, default=None, help="delayed-feedback delay p")
+    p.add_argument("--agent-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="options of best-constant, ogy-delay or extremum-seeking, e.g. "
+                        "grid=11 episodes=3 (Python literals or plain strings)")
     p.add_argument("--stochastic", action="store_true",
                    help="sample SB3 actions instead of the deterministic policy")
     p.add_argument("--json", action="store_true",
@@ -655,6 +665,15 @@ def main(argv: list[str] | None = None) -> int:
         seed = v.integer_at_least("--seed", args.seed, 0)
         env = make_env(args.env, env_kwargs)
         options = {k: getattr(args, k) for k in ("gain", "delay") if getattr(args, k) is not None}
+        if args.agent_kwargs:
+            if args.agent not in (*TUNED_ON_TRAIN, "extremum-seeking"):
+                raise ValueError(f"`--agent-kwargs` applies to {', '.join(TUNED_ON_TRAIN)} and "
+                                 f"extremum-seeking, got agent {args.agent!r}.")
+            try:
+                options.update(parse_env_kwargs(args.agent_kwargs))
+            except ValueError:
+                raise ValueError(f"`--agent-kwargs` items must look like KEY=VALUE (e.g. "
+                                 f"grid=11), got {args.agent_kwargs!r}.") from None
         agent = parse_agent(args.agent, env, **options)
         result = evaluate(agent, env=env, episodes=episodes, seed=seed,
                           deterministic=not args.stochastic,
