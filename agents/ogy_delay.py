@@ -65,42 +65,67 @@ def clear_cache() -> None:
 
 @dataclasses.dataclass(frozen=True)
 class DelayData:
-    """The learning phase's record, one row per step.
+    """The learning phase's record, one entry per episode.
 
     Attributes:
-        xi: (n, H) observed x13 samples, newest first (H = the env's history).
-        u: (n,) control coordinate the env applied on that step (u_k).
-        u_prev: (n,) the one applied on the step before (u_{k−1}).
-        nxt: (n,) the next x13 sample, x13_{k+1}.
-        episode: (n,) episode index (returns never cross episodes).
+        x13: Per episode, the observed x13 samples: the K of the first observation,
+            oldest first, then the newest sample of every later observation.
+        u: Per episode, the control coordinate applied before the first step (u_{−1},
+            read from the first observation) and then on every step, as the next
+            observation reports it.
+        history: K.
     """
 
-    xi: np.ndarray
-    u: np.ndarray
-    u_prev: np.ndarray
-    nxt: np.ndarray
-    episode: np.ndarray
+    x13: tuple[np.ndarray, ...]
+    u: tuple[np.ndarray, ...]
+    history: int
+
+    def rows(self, m: int, q: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Regression rows: ``(xi, lags, u_now, nxt, episode)``.
+
+        ``xi`` (n, m): x13_k .. x13_{k−m+1}; ``lags`` (n, q − 1): u_{k−1} .. u_{k−q+1};
+        ``u_now`` (n,): u_k; ``nxt`` (n,): x13_{k+1}; ``episode`` (n,).
+        """
+        xi, lags, now, nxt, ep = [], [], [], [], []
+        k0 = self.history - 1  # index of the current sample at step 0
+        for e, (x, u) in enumerate(zip(self.x13, self.u, strict=True)):
+            steps = u.shape[0] - 1
+            for k in range(steps):
+                t = k0 + k
+                if t - m + 1 < 0 or k - q + 2 < 0:
+                    continue
+                xi.append(x[t - m + 1 : t + 1][::-1])
+                lags.append(u[k - q + 2 : k + 1][::-1])  # u_{k−1} .. u_{k−q+1}
+                now.append(u[k + 1])
+                nxt.append(x[t + 1])
+                ep.append(e)
+        return (np.array(xi), np.array(lags).reshape(len(xi), q - 1), np.array(now),
+                np.array(nxt), np.array(ep))
 
 
 @dataclasses.dataclass(frozen=True)
 class DelayOGYDesign:
     """An orbit identified in delay coordinates and its OGY gains.
 
+    The augmented state is z = (x13_k .. x13_{k−m+1}, u_{k−1} .. u_{k−q+1}).
+
     Attributes:
         period: p.
-        embedding: m, the delay vector's length.
-        points: (p, m + 1) z*_i = (ξ*_i, 0).
-        jacobians: (p, m + 1, m + 1) J_i of the augmented map.
-        b: (p, m + 1) ∂z_{k+1}/∂u_k.
-        gains: (p, m + 1) K_i.
+        embedding: m, the x13 delays.
+        action_lags: q, the actions in the regression (u_k .. u_{k−q+1}).
+        points: (p, m + q − 1) z*_i (the actions 0 on the orbit).
+        jacobians: (p, m + q − 1, m + q − 1) J_i of the augmented map.
+        b: (p, m + q − 1) ∂z_{k+1}/∂u_k.
+        gains: (p, m + q − 1) K_i.
         multiplier: The largest |eigenvalue| of the identified monodromy J_{p−1}⋯J_0.
         close_return: The smallest close return that seeded the orbit.
         fit_radius: Largest distance of a neighbour used in the fits.
-        n_data: Rows of the learning phase.
+        n_data: Regression rows of the learning phase.
     """
 
     period: int
     embedding: int
+    action_lags: int
     points: np.ndarray
     jacobians: np.ndarray
     b: np.ndarray
@@ -125,7 +150,7 @@ def _channel(info: EnvInfo) -> tuple[str, int]:
     return "damping", info.damp_index
 
 
-def _u_of_action(kind: str, a: np.ndarray) -> np.ndarray:
+def _u_of_action(kind: str, a):
     """Control coordinate of action values: a itself, or Δξ / max = (a + 1)/2."""
     return a if kind == "frequency" else 0.5 * (a + 1.0)
 
@@ -148,24 +173,25 @@ def collect(env, info: EnvInfo, *, episodes: int, dither: float, seed: int) -> D
     kind, idx = _channel(info)
     rng = np.random.default_rng(seed)
     ia = _last_action_index(info, idx)
-    xi, u, up, nxt, ep = [], [], [], [], []
+    xs, us = [], []
     for j in range(episodes):
         obs, _ = env.reset(seed=seed + j)
+        o2 = np.asarray(obs, dtype=np.float64)[None, :]
+        x = list(info.x13(o2)[0])
+        u = [float(_u_of_action(kind, o2[0, ia]))]
         done = False
         while not done:
             a = info.neutral_action().astype(np.float64)
             r = rng.uniform(0.0, dither) if kind == "damping" else rng.uniform(-dither, dither)
             a[idx] = _action_of_u(kind, r)
-            o2 = np.asarray(obs, dtype=np.float64)[None, :]
-            xi.append(info.x13(o2)[0][::-1])
-            up.append(float(_u_of_action(kind, o2[0, ia])))
             obs, _, terminated, truncated, _ = env.step(a.astype(np.float32))
-            o3 = np.asarray(obs, dtype=np.float64)[None, :]
-            u.append(float(_u_of_action(kind, o3[0, ia])))  # as applied (rate limit)
-            nxt.append(float(info.x13(o3)[0][-1]))
-            ep.append(j)
+            o2 = np.asarray(obs, dtype=np.float64)[None, :]
+            u.append(float(_u_of_action(kind, o2[0, ia])))  # as applied (rate limit)
+            x.append(float(info.x13(o2)[0][-1]))
             done = terminated or truncated
-    return DelayData(np.array(xi), np.array(u), np.array(up), np.array(nxt), np.array(ep))
+        xs.append(np.array(x))
+        us.append(np.array(u))
+    return DelayData(tuple(xs), tuple(us), int(info.history))
 
 
 def _close_returns(z: np.ndarray, episode: np.ndarray, p: int) -> np.ndarray:
@@ -183,31 +209,27 @@ def _close_returns(z: np.ndarray, episode: np.ndarray, p: int) -> np.ndarray:
     return r
 
 
-def _fit_phase(data: DelayData, z: np.ndarray, centre: np.ndarray, neighbours: int):
-    """Least squares x13_{k+1} = c + α·(ξ − ξ*) + β u + γ u_prev on the nearest rows."""
-    m = centre.shape[0]
-    dist = np.linalg.norm(z - centre[None, :], axis=1)
-    idx = np.argsort(dist)[:neighbours]
-    design = np.column_stack([np.ones(idx.size), z[idx] - centre, data.u[idx], data.u_prev[idx]])
-    coef, *_ = np.linalg.lstsq(design, data.nxt[idx], rcond=None)
-    return coef[0], coef[1 : 1 + m], float(coef[1 + m]), float(coef[2 + m]), float(dist[idx].max())
-
-
 def identify(
     data: DelayData,
     *,
     embedding: int = 4,
+    action_lags: int = 4,
     periods=PERIODS,
     tolerance: float = 0.02,
+    min_returns: int = 20,
     neighbours: int = 60,
     iterations: int = 5,
-    law: str = "ogy",
+    law: str = "lqr",
     weight: float = 1.0,
 ) -> DelayOGYDesign:
     """The lowest-period orbit of the recorded delay vectors and its OGY gains.
 
-    ``identify(data; embedding=4, periods=1..8, tolerance=0.02, neighbours=60,
-    iterations=5, law="ogy", weight=1) -> DelayOGYDesign`` (see the module docstring).
+    ``identify(data; embedding=4, action_lags=4, periods=1..8, tolerance=0.02,
+    min_returns=20, neighbours=60, iterations=5, law="lqr", weight=1) -> DelayOGYDesign``
+    (see the module docstring; the regression of x13_{k+1} takes the m x13 delays and
+    the q actions u_k .. u_{k−q+1}). A period is accepted when the learning phase
+    returns within ``tolerance`` at least ``min_returns`` times (the motion visits the
+    orbit, as the model-based OGY's ``min_reach``); the closest return seeds it.
 
     Raises:
         ValueError: If no period has a close return below ``tolerance``, or the data are
@@ -216,14 +238,16 @@ def identify(
     from agents.controllers import _lqr_gains, _ogy_gains
 
     m = v.integer_at_least("embedding", embedding, 1)
-    if m > data.xi.shape[1]:
-        raise ValueError(f"`embedding` must be at most the env's history {data.xi.shape[1]}, "
+    q = v.integer_at_least("action_lags", action_lags, 1)
+    if m > data.history:
+        raise ValueError(f"`embedding` must be at most the env's history {data.history}, "
                          f"got {embedding!r}.")
     tolerance = v.positive("tolerance", tolerance)
-    neighbours = v.integer_at_least("neighbours", neighbours, m + 3)
+    min_returns = v.integer_at_least("min_returns", min_returns, 1)
+    neighbours = v.integer_at_least("neighbours", neighbours, m + q + 2)
     iterations = v.integer_at_least("iterations", iterations, 1)
     law = v.choice("law", law, ("ogy", "lqr"))
-    z = data.xi[:, :m]
+    z, lags, now, nxt, episode = data.rows(m, q)
     if z.shape[0] < neighbours:
         raise ValueError(f"`neighbours` must be at most the learning phase's {z.shape[0]} "
                          f"rows, got {neighbours!r}.")
@@ -231,65 +255,67 @@ def identify(
     best_seen = []
     for p in periods:
         p = v.integer_at_least("periods", p, 1)
-        r = _close_returns(z, data.episode, p)
+        r = _close_returns(z, episode, p)
         if r.size and np.isfinite(r).any():
             k = int(np.argmin(r))
-            best_seen.append((p, float(r[k])))
-            if r[k] <= tolerance:
+            count = int(np.sum(r <= tolerance))
+            best_seen.append((p, round(float(r[k]), 4), count))
+            if count >= min_returns:
                 found = (p, k, float(r[k]))
                 break
     if found is None:
-        raise ValueError(f"`tolerance` {tolerance:g} admits no close return of periods "
-                         f"{tuple(periods)} in the learning phase (smallest (p, return): "
-                         f"{best_seen}).")
+        raise ValueError(f"`tolerance` {tolerance:g} admits fewer than {min_returns} close "
+                         f"returns for each of periods {tuple(periods)} in the learning phase "
+                         f"((p, smallest return, count): {best_seen}).")
     p, k, ret = found
-    orbit = z[k : k + p].copy()
-    eye = np.eye(m)
+    ns = m + q - 1
+    orbit = np.zeros((p, ns))
+    orbit[:, :m] = z[k : k + p]
     for _ in range(iterations):
-        maps, fit_r = [], 0.0
+        jac = np.zeros((p, ns, ns))
+        bvec = np.zeros((p, ns))
+        offs = np.zeros((p, ns))
+        fit_r = 0.0
         for i in range(p):
-            c, alpha, beta, gamma, rad = _fit_phase(data, z, orbit[i], neighbours)
-            a = np.zeros((m, m))
-            a[0] = alpha
-            if m > 1:
-                a[1:, :-1] = np.eye(m - 1)  # the older samples shift by one
-            off = np.zeros(m)
-            off[0] = c - alpha @ orbit[i]
-            maps.append((a, off, beta, gamma))
-            fit_r = max(fit_r, rad)
-        mono, shift = np.eye(m), np.zeros(m)
-        for a, off, _, _ in maps:
-            mono, shift = a @ mono, a @ shift + off
+            dist = np.linalg.norm(z - orbit[i][None, :m], axis=1)
+            idx = np.argsort(dist)[:neighbours]
+            fit_r = max(fit_r, float(dist[idx].max()))
+            cols = np.column_stack([np.ones(idx.size), z[idx] - orbit[i, :m], now[idx], lags[idx]])
+            coef, *_ = np.linalg.lstsq(cols, nxt[idx], rcond=None)
+            c, alpha, beta0, betas = coef[0], coef[1 : 1 + m], coef[1 + m], coef[2 + m :]
+            # x13_{k+1} = c + α·(ξ − ξ*_i) + β0 u_k + Σ β_j u_{k−j}
+            jac[i, 0, :m] = alpha
+            jac[i, 0, m:] = betas
+            jac[i, 1:m, : m - 1] = np.eye(m - 1)  # the older samples shift by one
+            if q > 1:
+                jac[i, m + 1 :, m : ns - 1] = np.eye(q - 2)  # the older actions shift
+            bvec[i, 0] = beta0
+            if q > 1:
+                bvec[i, m] = 1.0  # u_k becomes the next step's u_{k−1}
+            offs[i, 0] = c - alpha @ orbit[i, :m]
+        # The periodic orbit of the fitted affine maps z' = J_i z + off_i (u = 0).
+        mono, shift = np.eye(ns), np.zeros(ns)
+        for i in range(p):
+            mono, shift = jac[i] @ mono, jac[i] @ shift + offs[i]
         try:
-            z0 = np.linalg.solve(eye - mono, shift)
+            z0 = np.linalg.solve(np.eye(ns) - mono, shift)
         except np.linalg.LinAlgError:
             raise ValueError(f"`embedding` {m} gives a singular orbit equation for the "
                              f"period-{p} close return.") from None
         new = [z0]
-        for a, off, _, _ in maps[:-1]:
-            new.append(a @ new[-1] + off)
+        for i in range(p - 1):
+            new.append(jac[i] @ new[-1] + offs[i])
         orbit = np.array(new)
-    ns = m + 1
-    jac = np.zeros((p, ns, ns))
-    bvec = np.zeros((p, ns))
-    for i, (a, _, beta, gamma) in enumerate(maps):
-        jac[i, :m, :m] = a
-        jac[i, 0, m] = gamma
-        bvec[i, 0] = beta
-        bvec[i, m] = 1.0
-    mono = np.eye(ns)
-    for i in range(p):
-        mono = jac[i] @ mono
+        orbit[:, m:] = 0.0
     mult = float(np.max(np.abs(np.linalg.eigvals(mono))))
     if not mult > 1.0:
         raise ValueError(f"`periods` {tuple(periods)}: the identified period-{p} orbit is not "
                          f"unstable (largest multiplier {mult:.3g}); nothing for OGY to hold.")
-    points = np.column_stack([orbit, np.zeros(p)])
-    shim = _Orbit(period=p, points=points, jacobians=jac, omega=math.nan)
+    shim = _Orbit(period=p, points=orbit, jacobians=jac, omega=math.nan)
     gains = _ogy_gains(shim, bvec) if law == "ogy" else _lqr_gains(shim, bvec, weight)
-    return DelayOGYDesign(period=p, embedding=m, points=points, jacobians=jac, b=bvec,
-                          gains=gains, multiplier=mult, close_return=ret, fit_radius=fit_r,
-                          n_data=int(z.shape[0]))
+    return DelayOGYDesign(period=p, embedding=m, action_lags=q, points=orbit, jacobians=jac,
+                          b=bvec, gains=gains, multiplier=mult, close_return=ret,
+                          fit_radius=fit_r, n_data=int(z.shape[0]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -306,7 +332,9 @@ class OGYDelay(Controller):
     """Data-driven OGY on delay coordinates of the observed x13 (reads: observation only).
 
     See the module docstring for the method. The design is made once per (train
-    configuration, options) and cached for the process.
+    configuration, options) and cached for the process. Besides the observation's K x13
+    samples and last applied action it keeps its own record of the last applied actions
+    of the episode (from the observations), for the ``action_lags`` regressors.
 
     Args:
         info: The env.
@@ -315,15 +343,20 @@ class OGYDelay(Controller):
             ``train_env_id`` (and ``train_env_kwargs``) directly.
         train_env_id: The env id of the learning phase.
         train_env_kwargs: Its keywords.
-        episodes: Learning-phase episodes (default 20).
+        episodes: Learning-phase episodes (default 100).
         dither: Learning-phase action amplitude, in action units (default 0.5).
         seed: First learning-phase seed (default ``agents.tuning.TUNE_SEED``).
-        embedding: m, the delay vector's length (≤ the env's history; default 4).
+        embedding: m, the x13 delays (≤ the env's history; default 4).
+        action_lags: q, the actions u_k .. u_{k−q+1} in the regression (default 2:
+            Dressler and Nitsche's current and previous parameter).
         periods: Periods tried, lowest first.
-        tolerance: Largest close return accepted as an orbit (default 0.02, x13 units).
-        neighbours: Rows per phase in the local fits (default 60).
-        radius: ‖ξ − ξ*_i‖ inside which it acts (default 0.05, x13 units).
-        law: "ogy" (default: the stable-manifold kick, saturated at the band) or "lqr".
+        tolerance: Close-return distance of the orbit search (default 0.02, x13 units).
+        min_returns: Close returns within ``tolerance`` a period needs (default 20).
+        neighbours: Rows per phase in the local fits (default 300).
+        radius: ‖ξ − ξ*_i‖ inside which it acts (default 0.1, x13 units).
+        law: "lqr" (default: periodic LQR on the identified augmented map, i.e. pole
+            placement on every identified direction) or "ogy" (the stable-manifold kick);
+            both saturated at the band.
         weight: Law "lqr": the action weight.
     """
 
@@ -331,10 +364,11 @@ class OGYDelay(Controller):
     reads = "observation"
 
     def __init__(self, info: EnvInfo, *, env=None, train_env_id: str | None = None,
-                 train_env_kwargs=None, episodes: int = 20, dither: float = 0.5,
-                 seed: int = TUNE_SEED, embedding: int = 4, periods=PERIODS,
-                 tolerance: float = 0.02, neighbours: int = 60, radius: float = 0.05,
-                 law: str = "ogy", weight: float = 1.0):
+                 train_env_kwargs=None, episodes: int = 100, dither: float = 0.5,
+                 seed: int = TUNE_SEED, embedding: int = 4, action_lags: int = 4,
+                 periods=PERIODS, tolerance: float = 0.02, min_returns: int = 20,
+                 neighbours: int = 300,
+                 radius: float = 0.1, law: str = "lqr", weight: float = 1.0):
         super().__init__(info)
         if info.periods_per_step != 1:
             raise ValueError(f"`periods_per_step` must be 1 for agent 'ogy-delay' (one kick per "
@@ -355,24 +389,25 @@ class OGYDelay(Controller):
         if self.embedding > info.history:
             raise ValueError(f"`embedding` must be at most the env's history {info.history}, "
                              f"got {embedding!r}.")
+        self.action_lags = v.integer_at_least("action_lags", action_lags, 1)
         self.periods = tuple(v.integer_at_least("periods", p, 1) for p in periods)
         self.tolerance = v.positive("tolerance", tolerance)
-        self.neighbours = v.integer_at_least("neighbours", neighbours, self.embedding + 3)
+        self.min_returns = v.integer_at_least("min_returns", min_returns, 1)
+        self.neighbours = v.integer_at_least("neighbours", neighbours,
+                                             self.embedding + self.action_lags + 2)
         self.radius = v.positive("radius", radius)
         self.law = v.choice("law", law, ("ogy", "lqr"))
         self.weight = v.positive("weight", weight)
         self.kind, self.index = _channel(info)
         self.no_orbit: str | None = None
         self.design = self._design()
-        self.active = False
-        self.active_steps = 0
-        self.steps = 0
+        self.reset()
 
     def _design(self) -> DelayOGYDesign | None:
         cfg = config_key(self.train_env_id, self.train_env_kwargs)
         dkey = (cfg, self.episodes, self.dither, self.seed)
-        key = (dkey, self.embedding, self.periods, self.tolerance, self.neighbours, self.law,
-               self.weight)
+        key = (dkey, self.embedding, self.action_lags, self.periods, self.tolerance,
+               self.min_returns, self.neighbours, self.law, self.weight)
         if key in _DESIGN_CACHE:
             return _DESIGN_CACHE[key]
         if dkey not in _DATA_CACHE:
@@ -389,8 +424,10 @@ class OGYDelay(Controller):
             finally:
                 env.close()
         try:
-            design = identify(_DATA_CACHE[dkey], embedding=self.embedding, periods=self.periods,
-                              tolerance=self.tolerance, neighbours=self.neighbours,
+            design = identify(_DATA_CACHE[dkey], embedding=self.embedding,
+                              action_lags=self.action_lags, periods=self.periods,
+                              tolerance=self.tolerance, min_returns=self.min_returns,
+                              neighbours=self.neighbours,
                               law=self.law, weight=self.weight)
         except ValueError as exc:
             self.no_orbit = str(exc)  # e.g. a periodic plant: no orbit to hold, no control
@@ -399,7 +436,8 @@ class OGYDelay(Controller):
         return design
 
     def reset(self, seed: int | None = None) -> None:
-        """Start a new evaluation: zero the activity counters."""
+        """Start a new episode: forget the recorded actions, zero the counters."""
+        self.memory: list[np.ndarray] = []  # applied u of earlier steps, newest first
         self.active = False
         self.active_steps = 0
         self.steps = 0
@@ -415,20 +453,25 @@ class OGYDelay(Controller):
         return twin
 
     def _act(self, obs):
-        out = np.empty((obs.shape[0], self.info.action_dim))
+        n = obs.shape[0]
         ia = _last_action_index(self.info, self.index)
+        u_last = np.asarray(_u_of_action(self.kind, obs[:, ia]), dtype=np.float64)
+        if not self.memory or self.memory[0].shape[0] != n:
+            # Before the first step the warm-up ran uncontrolled: u = 0 (no detuning).
+            self.memory = [np.zeros(n)] * max(self.action_lags - 1, 1)
+        self.memory = [u_last, *self.memory][: max(self.action_lags - 1, 1)]
         xi = self.info.x13(obs)[:, ::-1][:, : self.embedding]
-        for j in range(obs.shape[0]):
+        out = np.empty((n, self.info.action_dim))
+        for j in range(n):
             a = self.info.neutral_action().astype(np.float64)
             self.steps += 1
             self.active = False
             if self.design is not None:
-                z = np.append(xi[j], _u_of_action(self.kind, obs[j, ia]))
+                z = np.concatenate([xi[j], [m[j] for m in self.memory][: self.action_lags - 1]])
                 _, dist, kick = self.design.kick(z)
                 if dist <= self.radius and np.isfinite(kick):
-                    u = min(max(kick, -1.0), 1.0)
-                    if self.kind == "damping":
-                        u = min(max(kick, 0.0), 1.0)  # the damper only adds damping
+                    lo = 0.0 if self.kind == "damping" else -1.0  # the damper only adds
+                    u = min(max(kick, lo), 1.0)
                     self.active = u != 0.0
                     a[self.index] = _action_of_u(self.kind, u)
             self.active_steps += int(self.active)
@@ -439,8 +482,9 @@ class OGYDelay(Controller):
         """Settings for the results page (and the identified orbit)."""
         out = {"name": self.name, "reads": self.reads, "train_env": self.train_env_id,
                "episodes": self.episodes, "dither": self.dither, "seed": self.seed,
-               "embedding": self.embedding, "radius": self.radius, "law": self.law,
-               "tolerance": self.tolerance, "neighbours": self.neighbours}
+               "embedding": self.embedding, "action_lags": self.action_lags,
+               "radius": self.radius, "law": self.law, "tolerance": self.tolerance,
+               "min_returns": self.min_returns, "neighbours": self.neighbours}
         if self.design is None:
             out["no_orbit"] = self.no_orbit
         else:
