@@ -508,6 +508,8 @@ class StaticDetuning(Controller):
 class DelayedFeedback(Controller):
     """Pyragas delayed feedback on the Poincaré samples: u = K (x13[k−p] − x13[k]).
 
+    Reads: the observation only (its K x13 samples).
+
     ``x13[k]`` is the newest Poincaré sample in the observation and ``x13[k−p]`` the one
     ``p`` samples earlier (``p < history``). For control "frequency" the detuning action
     is a = clip(u, −1, 1); for "damping", where the damper can only add damping, the
@@ -527,6 +529,7 @@ class DelayedFeedback(Controller):
     """
 
     name = "delayed-feedback"
+    reads = "observation"  # the K observed x13 samples
 
     def __init__(self, info: EnvInfo, *, gain: float = 0.5, delay: int = 1):
         super().__init__(info)
@@ -550,7 +553,7 @@ class DelayedFeedback(Controller):
 
     def describe(self):
         """Settings for the results page."""
-        return {"name": self.name, "gain": self.gain, "delay": self.delay}
+        return {"name": self.name, "reads": self.reads, "gain": self.gain, "delay": self.delay}
 
 
 # ---------------------------------------------------------------- OGY
