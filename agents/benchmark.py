@@ -330,6 +330,11 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
         opts = dict(options)
         if agent == "random":
             opts.setdefault("seed", run)
+        from agents.evaluate import TUNED_ON_TRAIN
+
+        if agent in TUNED_ON_TRAIN:  # observation-only baselines tune on the task's train split
+            opts.setdefault("train_env_id", train_env_id)
+            opts.setdefault("train_env_kwargs", dict(train_kwargs))
         policy = make_controller(agent, info, **opts)
         first = eval_seed + run * episodes
     t1 = time.perf_counter()

@@ -39,6 +39,9 @@ def test_every_controller_runs_through_sb3_evaluate_policy(control):
             continue
         opts = {"action": info.neutral_action()} if name == "constant" else {}
         opts = {"env": env} if name == "ogy" else opts  # OGY reads the env's state
+        # The observation-only baselines tune on the env's train split (a small tuning).
+        opts = {"env": env, "grid": 2, "episodes": 1} if name == "best-constant" else opts
+        opts = {"env": env, "episodes": 2} if name == "ogy-delay" else opts
         ctl = make_controller(name, info, **opts)
         env.reset(seed=21)  # seeds the generator the episodes continue
         twin_env = copy.deepcopy(env)
