@@ -227,3 +227,12 @@ def test_ogy_delay_without_an_orbit_applies_no_control():
     obs, _ = env.reset(seed=0)
     assert ctl.predict(obs)[0].tolist() == [0.0]
     assert "no_orbit" in ctl.describe()
+
+
+@pytest.mark.slow
+def test_ogy_delay_needs_only_the_x13_sensor():
+    # observe="x13": the observation holds the x13 samples, the action and ω0, nothing
+    # else; the learning phase and the hold are the same as with the full observation.
+    env = _env(observe="x13")
+    res = evaluate("ogy-delay", env=env, episodes=1, seed=1_000_000)
+    assert res.regular_fraction == 1.0 and res.agent["period"] == 4
