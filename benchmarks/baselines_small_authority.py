@@ -1,7 +1,7 @@
 """Observation-only baselines at small authority: closed-loop regular fraction at ω0 = 1.2.
 
     PYTHONPATH=. python benchmarks/baselines_small_authority.py [--episodes 20]
-        [--out benchmarks/results/baselines_small_authority.json]
+        [--out docs/results/baselines_small_authority.json]
 
 For max detuning 1 % and 2 % and variance 0 and 5.22e-5 (issue 20's small-authority
 regime), every agent is scored with ``agents.evaluate`` (closed loop) on
@@ -42,7 +42,7 @@ def main() -> None:
 
     p = argparse.ArgumentParser()
     p.add_argument("--episodes", type=int, default=20)
-    p.add_argument("--out", default="benchmarks/results/baselines_small_authority.json")
+    p.add_argument("--out", default="docs/results/baselines_small_authority.json")
     args = p.parse_args()
     out = Path(args.out)
     data = json.loads(out.read_text()) if out.is_file() else {}
