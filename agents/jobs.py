@@ -290,7 +290,7 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
     """
     from agents.controllers import EnvInfo, make_controller
     from agents.envs import make_env
-    from agents.evaluate import SB3Agent, evaluate
+    from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate
 
     t0 = time.perf_counter()
     train_info = None
@@ -311,6 +311,9 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
         opts = dict(options)
         if agent == "random":
             opts.setdefault("seed", run)
+        if agent in TUNED_ON_TRAIN:  # observation-only baselines tune on the task's train split
+            opts.setdefault("train_env_id", train_env_id)
+            opts.setdefault("train_env_kwargs", dict(train_kwargs))
         policy = make_controller(agent, info, **opts)
         first = eval_seed + run * episodes
     t1 = time.perf_counter()

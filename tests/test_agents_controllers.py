@@ -41,6 +41,9 @@ def test_every_controller_runs_through_sb3_evaluate_policy(control):
         opts = {"action": info.neutral_action()} if name == "constant" else {}
         # The privileged ceilings (OGY, LQR, the oracle) read the env's state.
         opts = {"env": env} if name in PRIVILEGED_NAMES else opts
+        # The observation-only baselines tune on the env's train split (a small tuning).
+        opts = {"env": env, "grid": 2, "episodes": 1} if name == "best-constant" else opts
+        opts = {"env": env, "episodes": 2} if name == "ogy-delay" else opts
         ctl = make_controller(name, info, **opts)
         env.reset(seed=21)  # seeds the generator the episodes continue
         twin_env = copy.deepcopy(env)

@@ -22,6 +22,13 @@ name                      reads                 what it does
                                                 allows
 ``delayed-feedback``      observation           Pyragas control on the Poincaré samples,
                                                 u = K (x13[k−p] − x13[k])
+``best-constant``         observation           the best constant of a grid, chosen on
+                                                the train split
+``ogy-delay``             observation           data-driven OGY in delay coordinates of
+                                                the observed x13, identified on the train
+                                                split
+``extremum-seeking``      observation           perturbation extremum seeking of the
+                                                detuning on the observed dispersion
 ``ogy``                   model+true state      OGY: small kicks that put the full
                                                 14-state on the stable manifold of an
                                                 unstable periodic orbit when it comes
@@ -48,9 +55,13 @@ holds :class:`Controller` and :class:`EnvInfo`.
 
 from __future__ import annotations
 
+import inspect
+
 from agents.controllers.base import READS, Controller, EnvInfo
+from agents.controllers.best_constant import BestConstant
 from agents.controllers.ceilings import CLASSES as CEILINGS
 from agents.controllers.ceilings import LQR, PlantOracle, SaturatedOGY
+from agents.controllers.extremum_seeking import ExtremumSeeking
 from agents.controllers.observation import (
     ConstantController,
     DelayedFeedback,
@@ -58,6 +69,7 @@ from agents.controllers.observation import (
     NoControl,
     RandomController,
 )
+from agents.controllers.ogy_delay import OGYDelay
 from agents.controllers.privileged import (
     OGY,
     OGY_PERIODS,
@@ -79,6 +91,10 @@ REGISTRY: dict[str, type[Controller]] = {
     "static-detuning": StaticDetuning,
     "max-damping": MaxDamping,
     "delayed-feedback": DelayedFeedback,
+    # observation-only baselines, tuned on the train split
+    "best-constant": BestConstant,
+    "ogy-delay": OGYDelay,
+    "extremum-seeking": ExtremumSeeking,
     "ogy": OGY,
     **CEILINGS,  # the privileged ceilings: ogy-saturated, lqr, oracle
 }
@@ -89,12 +105,11 @@ PRIVILEGED_NAMES = tuple(n for n, cls in REGISTRY.items() if "true state" in cls
 CONTROLLER_READS = {name: cls.reads for name, cls in REGISTRY.items()}
 
 __all__ = [
-    "CONTROLLER_NAMES", "CONTROLLER_READS", "LQR", "OGY", "PRIVILEGED_NAMES", "PlantOracle",
-    "SaturatedOGY", "OGY_PERIODS", "OGY_RADIUS", "READS",
-    "REGISTRY", "ConstantController", "Controller", "DelayedFeedback", "EnvInfo",
-    "MaxDamping", "NoControl", "OGYDesign", "RandomController", "StaticDetuning",
-    "clear_ogy_cache", "clear_static_cache", "make_controller", "ogy_design",
-    "reads_of", "static_design",
+    "BestConstant", "CONTROLLER_NAMES", "CONTROLLER_READS", "ConstantController", "Controller",
+    "DelayedFeedback", "EnvInfo", "ExtremumSeeking", "LQR", "MaxDamping", "NoControl", "OGY",
+    "OGYDelay", "OGYDesign", "OGY_PERIODS", "OGY_RADIUS", "PRIVILEGED_NAMES", "PlantOracle",
+    "READS", "REGISTRY", "RandomController", "SaturatedOGY", "StaticDetuning", "clear_ogy_cache",
+    "clear_static_cache", "make_controller", "ogy_design", "reads_of", "static_design",
 ]
 
 
@@ -115,4 +130,10 @@ def make_controller(name: str, info: EnvInfo, **options) -> Controller:
     Returns:
         The controller.
     """
-    return REGISTRY[v.choice("agent", name, CONTROLLER_NAMES)](info, **options)
+    cls = REGISTRY[v.choice("agent", name, CONTROLLER_NAMES)]
+    takes = [k for k in inspect.signature(cls.__init__).parameters if k not in ("self", "info")]
+    for key in options:
+        if key not in takes:
+            raise ValueError(f"`{key}` is not an option of agent {name!r}; expected one of "
+                             f"{', '.join(takes) or 'none'}.")
+    return cls(info, **options)
