@@ -132,7 +132,8 @@ class SB3Agent:
         algo = self.config.get("algo")
         if algo is None:
             raise ValueError(f"`--agent sb3:DIR` needs DIR/config.yml (from train.py), got {str(path)!r}.")
-        self.model = algo_class(algo).load(str(zip_path), device="cpu")
+        backend = (self.config.get("hyperparams") or {}).get("backend", "sb3")
+        self.model = algo_class(algo, backend).load(str(zip_path), device="cpu")
         self.obs_norm = None
         vn = run_dir / "vecnormalize.pkl"
         m = re.fullmatch(r"model_(\d+)_steps\.zip", zip_path.name)

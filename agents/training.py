@@ -54,7 +54,21 @@ _META_KEYS = (
     "eval_episodes",
     "save_freq",
     "vec_env_wrapper",
+    "backend",
 )
+
+#: Implementations of the algorithms: SB3 (PyTorch, the default) and SBX (JAX, the
+#: optional extra ``gear-env[sbx]``; SAC, TD3 and PPO only).
+BACKENDS = ("sb3", "sbx")
+#: The extra that installs SBX.
+SBX_EXTRA = "gear-env[sbx]"
+
+
+def sbx_available() -> bool:
+    """Whether SBX (``sbx-rl``, the extra ``gear-env[sbx]``) imports."""
+    import importlib.util
+
+    return importlib.util.find_spec("sbx") is not None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,12 +100,44 @@ class TrainResult:
     resumed_from: Path | None
 
 
-def algo_class(algo: str):
-    """The SB3 class of ``algo`` ("ppo", "sac", "td3" or "a2c")."""
+def algo_class(algo: str, backend: str = "sb3"):
+    """The class of ``algo`` ("ppo", "sac", "td3" or "a2c") in ``backend`` ("sb3" or "sbx").
+
+    Raises:
+        ValueError: For an unknown algorithm or backend, for SBX without the extra
+            installed, and for A2C on SBX (it has none).
+    """
+    v.choice("algo", algo, ALGOS)
+    v.choice("backend", backend, BACKENDS)
+    if backend == "sbx":
+        if not sbx_available():
+            raise ValueError(f"`backend` 'sbx' needs the optional extra {SBX_EXTRA} "
+                             f"(pip install sbx-rl), which is not installed.")
+        import sbx
+
+        classes = {"ppo": sbx.PPO, "sac": sbx.SAC, "td3": sbx.TD3}
+        if algo not in classes:
+            raise ValueError(f"`backend` 'sbx' has ppo, sac and td3, got algo {algo!r}.")
+        return classes[algo]
     import stable_baselines3 as sb3
 
-    v.choice("algo", algo, ALGOS)
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3, "a2c": sb3.A2C}[algo]
+
+
+def resolve_backend(requested: Any) -> str:
+    """The backend a run uses: the entry's ``backend`` ("sb3" default, or "sbx").
+
+    ``"sbx"`` falls back to ``"sb3"`` with a warning when the extra is not installed,
+    so that the shipped yml trains everywhere; ``config.yml`` records the one used.
+    """
+    import warnings
+
+    backend = v.choice("backend", str(requested or "sb3"), BACKENDS)
+    if backend == "sbx" and not sbx_available():
+        warnings.warn(f"backend 'sbx' needs the optional extra {SBX_EXTRA}; training with "
+                      f"SB3 (PyTorch) instead.", stacklevel=2)
+        return "sb3"
+    return backend
 
 
 def load_hyperparams(
@@ -227,29 +273,47 @@ def _wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
     return out
 
 
-def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: int):
+def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: int,
+                 *, info_keys: tuple[str, ...] | None = None):
     """The native vector env of ``env_id`` behind its SB3 ``VecEnv`` adapter, seeded.
 
+    Every id registered on ``HelicalGearEnv`` (``HelicalGear-v0`` and the suite's splits)
+    runs on the native vector env with the id's registered keywords and time limit under
+    ``env_kwargs``: one parallel region steps all ``n_envs`` per step. Other ids get
+    SB3's own (Python) vector env.
+
     Args:
-        env_id: A registered id (its vector entry point builds the batched env).
+        env_id: A registered id.
         env_kwargs: Constructor keywords, checked against the env's signature.
-        n_envs: Number of sub-environments (one parallel region per step steps them all).
+        n_envs: Number of sub-environments.
         seed: Sub-environment i gets seed ``seed + i`` (Gymnasium's vector seeding).
+        info_keys: Env info keys copied into SB3's per-env info dicts; None (default)
+            those ``agents.rewards.LyapunovReward`` reads, ``()`` none (fastest: the
+            env's own ``reward="lyapunov"`` needs none).
 
     Returns:
         A ``stable_baselines3.common.vec_env.VecEnv``.
     """
+    import gymnasium as gym
+
     from agents.rewards import INFO_KEYS
     from gear_env.envs.sb3 import make_sb3_vec_env
 
     kwargs = check_env_kwargs(env_id, env_kwargs)
-    if env_id != DEFAULT_ENV_ID:  # any other registered env: SB3's own (Python) vector env
+    spec = gym.spec(env_id)
+    if spec.entry_point != _GEAR_ENTRY_POINT:  # any other env: SB3's own (Python) vector env
         from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
 
         return sb3_make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
-    # Only the keys the reward wrapper reads: VecMonitor adds "episode" itself, and
-    # copying the env's whole info dicts would cost more than the kernel call.
-    return make_sb3_vec_env(n_envs, seed=seed, info_keys=INFO_KEYS, **kwargs)
+    kwargs = {**dict(spec.kwargs or {}), **kwargs}
+    kwargs.setdefault("max_episode_steps", spec.max_episode_steps)
+    # Only the keys asked for: VecMonitor adds "episode" itself, and copying the env's
+    # whole info dicts would cost more than the kernel call.
+    keys = INFO_KEYS if info_keys is None else tuple(info_keys)
+    return make_sb3_vec_env(n_envs, seed=seed, info_keys=keys, **kwargs)
+
+
+_GEAR_ENTRY_POINT = "gear_env.envs.helical_gear:HelicalGearEnv"
 
 
 def _latest_checkpoint(ckpt_dir: Path) -> tuple[Path, int] | None:
@@ -298,6 +362,7 @@ def train(
     save_freq: int | None = None,
     torch_threads: int = 1,
     verbose: int = 0,
+    extra_callbacks: list | None = None,
 ) -> TrainResult:
     """Train one SB3 agent on the native vector env and save everything under ``out``.
 
@@ -320,6 +385,7 @@ def train(
         torch_threads: ``torch.set_num_threads``; 1 because the machine's cores are shared
             and the policy networks are small.
         verbose: SB3 verbosity.
+        extra_callbacks: More SB3 callbacks, e.g. ``agents.curves.curve_callback``.
 
     Returns:
         A ``TrainResult``.
@@ -328,7 +394,6 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    cls = algo_class(algo)
     check_env_id(env_id)
     seed = v.integer_at_least("seed", seed, 0)
     raw = load_hyperparams(algo, env_id, path=hyperparams_path)
@@ -346,16 +411,23 @@ def train(
     raw["env_kwargs"] = merged_env_kwargs
     check_env_kwargs(env_id, merged_env_kwargs)
 
+    backend = resolve_backend(raw.get("backend"))
+    raw["backend"] = backend
+    cls = algo_class(algo, backend)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(v.integer_at_least("torch_threads", torch_threads, 1))
 
     n_envs_ = v.integer_at_least("n_envs", raw.get("n_envs", 1), 1)
-    env = make_vec_env(env_id, merged_env_kwargs, n_envs_, seed)
+    # The env's info keys only for a Python reward wrapper that reads them: the env's own
+    # reward="lyapunov" needs none, and SB3 then gets empty per-env info dicts.
+    info_keys = None if raw.get("vec_env_wrapper") else ()
+    env = make_vec_env(env_id, merged_env_kwargs, n_envs_, seed, info_keys=info_keys)
     n_actions = int(np.prod(env.action_space.shape))
     model_kwargs, meta = split_hyperparams(raw, n_actions)
-    # One eval env suffices: episodes are short and EvalCallback runs them in sequence.
-    eval_env = make_vec_env(env_id, merged_env_kwargs, 1, TRAIN_EVAL_SEED_OFFSET + seed)
+    # One sub-env per evaluation episode: EvalCallback runs them side by side.
+    eval_env = make_vec_env(env_id, merged_env_kwargs, meta["eval_episodes"],
+                            TRAIN_EVAL_SEED_OFFSET + seed, info_keys=info_keys)
     for wrapper, wkwargs in meta["vec_env_wrapper"]:
         env, eval_env = wrapper(env, **wkwargs), wrapper(eval_env, **wkwargs)
     # VecMonitor outside the reward wrapper: episode returns (and EvalCallback's curve and
@@ -412,7 +484,7 @@ def train(
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
-            callback=CallbackList([ckpt_cb, eval_cb]),
+            callback=CallbackList([ckpt_cb, eval_cb, *(extra_callbacks or [])]),
             progress_bar=progress_bar,
             reset_num_timesteps=resumed_from is None,
             tb_log_name=algo,
@@ -463,8 +535,17 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
         "train_seconds": None if train_seconds is None else round(train_seconds, 2),
         "resumed_from": str(resumed_from) if resumed_from else None,
         "versions": {"stable_baselines3": stable_baselines3.__version__,
-                     "torch": str(torch.__version__)},
+                     "torch": str(torch.__version__), **_sbx_versions(raw)},
     }
+
+
+def _sbx_versions(raw: Mapping[str, Any]) -> dict[str, str]:
+    if raw.get("backend") != "sbx":
+        return {}
+    import jax
+    import sbx
+
+    return {"sbx": str(sbx.__version__), "jax": str(jax.__version__)}
 
 
 def _write_config(out: Path, config: Mapping[str, Any]) -> Path:

@@ -13,13 +13,15 @@ gear_env/HelicalGear-v0: &gear
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
   # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
-  # with the effort weighted 0.3 (agents/rewards.py: the dispersion reward alone hardly
-  # separates regular from chaotic motion at variance 0.00522). Tuned for PPO at the
-  # default case; see docs/results/RESULTS.md.
-  vec_env_wrapper:
-    - agents.rewards.LyapunovReward:
-        lyapunov_weight: 4.0
-        effort_weight: 0.3
+  # with the effort weighted 0.3 (the dispersion reward alone hardly separates regular
+  # from chaotic motion at variance 0.00522). It is the env's own reward="lyapunov",
+  # computed inside the native vector env's step (tests/test_agents_rewards.py pins it
+  # equal to the Python wrapper agents.rewards.LyapunovReward with these weights, which
+  # was ~2x slower per step). Tuned for PPO at the default case.
+  env_kwargs:
+    reward: lyapunov
+    lyapunov_weight: 4.0
+    effort_weight: 0.3
 
 # The task suite's train splits (gear_env.suite) train with the same entry: one set of
 # hyperparameters across the benchmark, as rliable-style comparisons assume.

@@ -2,30 +2,43 @@
 #   python train.py --algo ppo --env gear_env/HelicalGear-v0 --out runs/ppo
 #   rl_zoo3 train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
 #       -conf agents/hyperparams/ppo.yml
-# n_timesteps is the default budget (see docs/results/RESULTS.md for its wall time).
+# Massively parallel PPO (Rudin et al. 2021): many envs in one native vector env, short
+# rollouts, few epochs of large minibatches. n_timesteps is the suite's standard budget
+# (1M env-steps). Throughput: benchmarks/bench_training.py; before this entry (16 envs,
+# 128-step rollouts, 10 epochs of 256, tanh, the Python reward wrapper) training ran at
+# ~1/10 of this rate in the same run. Learning: 0.9, 0.9, 1.0 closed-loop regular (3
+# seeds, 200k steps) on the noise-free chaotic window of
+# tests/test_agents_training.py, where the old entry scored 0.9 once (24,576 steps).
 gear_env/HelicalGear-v0: &gear
-  n_envs: 16
-  n_timesteps: !!float 5e5
+  n_envs: 256
+  n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   normalize: "dict(norm_obs=True, norm_reward=True)"
-  n_steps: 128
-  batch_size: 256
-  n_epochs: 10
+  n_steps: 16
+  batch_size: 1024
+  n_epochs: 4
   gamma: 0.95
   gae_lambda: 0.9
-  learning_rate: !!float 3e-4
+  learning_rate: !!float 1e-3
   clip_range: 0.2
   ent_coef: 0.0
   max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
+  # ReLU: torch's tanh was ~1/3 of the update's time on this CPU.
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0, activation_fn=nn.ReLU)"
+  # EvalCallback / CheckpointCallback periods in env-steps: rare enough not to slow
+  # training, often enough for agents.curves' log-spaced checkpoints.
+  eval_freq: 100000
+  save_freq: 100000
   # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
-  # with the effort weighted 0.3 (agents/rewards.py: the dispersion reward alone hardly
-  # separates regular from chaotic motion at variance 0.00522). Tuned for PPO at the
-  # default case; see docs/results/RESULTS.md.
-  vec_env_wrapper:
-    - agents.rewards.LyapunovReward:
-        lyapunov_weight: 4.0
-        effort_weight: 0.3
+  # with the effort weighted 0.3 (the dispersion reward alone hardly separates regular
+  # from chaotic motion at variance 0.00522). It is the env's own reward="lyapunov",
+  # computed inside the native vector env's step (tests/test_agents_rewards.py pins it
+  # equal to the Python wrapper agents.rewards.LyapunovReward with these weights, which
+  # was ~2x slower per step). Tuned for PPO at the default case.
+  env_kwargs:
+    reward: lyapunov
+    lyapunov_weight: 4.0
+    effort_weight: 0.3
 
 # The task suite's train splits (gear_env.suite) train with the same entry: one set of
 # hyperparameters across the benchmark, as rliable-style comparisons assume.
