@@ -681,8 +681,9 @@ def build_parser():
     )
     p.add_argument("--out", required=True, help="results directory (e.g. docs/results)")
     p.add_argument("--runs", default="runs/benchmark", help="trained models (git-ignored)")
-    p.add_argument("--suite", action="store_true",
-                   help="the registered task suite (gear_env.suite) instead of today's env configurations")
+    p.add_argument("--suite", action=argparse.BooleanOptionalAction, default=True,
+                   help="the registered task suite (gear_env.suite; default) or, with --no-suite, "
+                   "the v0 env configurations")
     p.add_argument("--tasks", default=None,
                    help="comma-separated task names or substrings (default: all; see --list-tasks)")
     p.add_argument("--agents", default=",".join((*ALGOS, *CLASSICAL)),

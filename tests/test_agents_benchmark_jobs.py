@@ -162,5 +162,7 @@ def test_bad_options_are_one_line_and_exit_2(tmp_path, capsys, args, message):
 
 
 def test_list_tasks_prints_every_task_name(capsys):
-    assert bm.main(["--out", "unused", "--list-tasks"]) == 0
+    assert bm.main(["--out", "unused", "--list-tasks"]) == 0  # the suite is the default
+    assert capsys.readouterr().out.split() == [t.name for t in bm.suite_tasks()]
+    assert bm.main(["--out", "unused", "--no-suite", "--list-tasks"]) == 0
     assert capsys.readouterr().out.split() == [t.name for t in bm.default_tasks()]

@@ -23,11 +23,14 @@ TINY = {
             "buffer_size": 1000},
 }
 FAST_ENV = {"warmup_periods": 20, "steps_per_period": 32}
+# The yml entries' training reward: the env's own Lyapunov shaping.
+SHAPING = {"reward": "lyapunov", "lyapunov_weight": 4.0, "effort_weight": 0.3}
 
 
 def _tiny_train(algo, out, **kw):
     kw.setdefault("timesteps", 256)
-    return train(algo, out=out, n_envs=2, env_kwargs=FAST_ENV, hyperparams=TINY[algo],
+    kw.setdefault("hyperparams", TINY[algo])
+    return train(algo, out=out, n_envs=2, env_kwargs=FAST_ENV,
                  progress_bar=False, tensorboard=False, eval_freq=10**9, **kw)
 
 
@@ -38,7 +41,7 @@ def test_smoke_train_every_algorithm(algo, tmp_path):
     assert res.model_path.is_file() and res.config_path.is_file()
     assert res.vecnormalize_path is not None and res.vecnormalize_path.is_file()
     cfg = yaml.safe_load(res.config_path.read_text())
-    assert cfg["algo"] == algo and cfg["env_kwargs"] == FAST_ENV and cfg["n_envs"] == 2
+    assert cfg["algo"] == algo and cfg["env_kwargs"] == {**SHAPING, **FAST_ENV} and cfg["n_envs"] == 2
     assert cfg["hyperparams"]["policy_kwargs"] == "dict(net_arch=[8])"
     from agents.evaluate import SB3Agent
 
@@ -80,6 +83,31 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
     assert cfg["resumed_from"].endswith("model_128_steps.zip")
 
 
+def test_sbx_backend_without_the_extra_falls_back_to_sb3_naming_the_extra(monkeypatch, tmp_path):
+    import agents.training as tr
+
+    monkeypatch.setattr(tr, "sbx_available", lambda: False)
+    with pytest.raises(ValueError, match=r"gear-env\[sbx\]"):
+        tr.algo_class("sac", "sbx")
+    with pytest.warns(UserWarning, match=r"gear-env\[sbx\]"):
+        res = _tiny_train("sac", tmp_path / "sac", hyperparams={**TINY["sac"], "backend": "sbx"})
+    cfg = yaml.safe_load(res.config_path.read_text())
+    assert cfg["hyperparams"]["backend"] == "sb3" and "sbx" not in cfg["versions"]
+
+
+def test_sac_on_sbx_trains_and_loads_for_evaluation(tmp_path):
+    pytest.importorskip("sbx", reason="needs the optional extra gear-env[sbx]")
+    from agents.evaluate import SB3Agent
+
+    res = _tiny_train("sac", tmp_path / "sbx", hyperparams={**TINY["sac"], "backend": "sbx"})
+    cfg = yaml.safe_load(res.config_path.read_text())
+    assert cfg["hyperparams"]["backend"] == "sbx" and "jax" in cfg["versions"]
+    agent = SB3Agent(res.out)
+    assert type(agent.model).__module__.startswith("sbx")
+    act, _ = agent.predict(np.zeros((2, 19), dtype=np.float32))
+    assert act.shape == (2, 1) and np.all(np.abs(act) <= 1.0)
+
+
 def test_resume_without_checkpoint_is_an_error(tmp_path):
     with pytest.raises(ValueError, match="`resume` needs a checkpoint"):
         _tiny_train("ppo", tmp_path / "none", resume=True)
@@ -92,7 +120,16 @@ def test_zoo_entries_parse_and_hold_a_budget():
         kwargs, meta = split_hyperparams(raw, n_actions=1)
         assert meta["normalize"] is not None
         assert "n_timesteps" not in kwargs and "vec_env_wrapper" not in kwargs
-        assert [cls.__name__ for cls, _ in meta["vec_env_wrapper"]] == ["LyapunovReward"]
+        # The Lyapunov shaping inside the env (pinned equal to agents.rewards.LyapunovReward
+        # with these weights by tests/test_agents_rewards.py), not a Python wrapper.
+        assert meta["vec_env_wrapper"] == []
+        assert meta["env_kwargs"] == {"reward": "lyapunov", "lyapunov_weight": 4.0, "effort_weight": 0.3}
+    # The suite's standard budgets (issue 17): PPO >= 1M env-steps, SAC >= 200k.
+    assert int(float(load_hyperparams("ppo")["n_timesteps"])) >= 1_000_000
+    assert int(float(load_hyperparams("sac")["n_timesteps"])) >= 200_000
+    wrapped = {"vec_env_wrapper": [{"agents.rewards.LyapunovReward": {"lyapunov_weight": 4.0}}]}
+    _, meta = split_hyperparams({"n_timesteps": 10, **wrapped}, 1)
+    assert [cls.__name__ for cls, _ in meta["vec_env_wrapper"]] == ["LyapunovReward"]
     kwargs, _ = split_hyperparams({"n_timesteps": 10, "learning_rate": "lin_1e-3"}, 1)
     assert kwargs["learning_rate"](0.5) == pytest.approx(5e-4)
 
@@ -163,20 +200,28 @@ def test_evaluate_cli_scores_a_trained_model_on_its_own_control_mode(tmp_path, c
 
 
 def test_small_ppo_learns_to_regularise_the_noise_free_chaotic_window(tmp_path):
-    """Learning, in the default run (~20 s of CPU): PPO at 24,576 steps on ω0 ∈ [1.19, 1.23]
-    without noise (the chaotic window, where no-control is irregular) makes the closed
-    loop regular on held-out seeds, which ω0 is drawn from.
+    """Learning, in the default run: the shipped PPO entry (256 envs, 16-step rollouts,
+    4 epochs of 1024) at 102,400 steps on ω0 ∈ [1.19, 1.23] without noise (the chaotic
+    window, where no-control is irregular), 3 training seeds, makes the closed loop
+    regular on held-out seeds, which ω0 is drawn from. The assertion is on the median.
 
-    Measured once: PPO 0.9 closed-loop regular against no-control 0.0 (10 episodes).
+    Measured (10 episodes each, NUMBA_NUM_THREADS=1): seeds 0, 1, 2 → 1.0, 0.8, 0.8
+    closed-loop regular (median 0.8; at 200,704 steps 0.9, 0.9, 1.0); no-control 0.0.
+    Margin: the median is 0.2 (two episodes) above the 0.6 bound, and every seed is;
+    the old single-seed test (24,576 steps) once measured 0.4.
     """
     from agents.evaluate import evaluate
 
     kw = {"variance": 0.0, "omega0": (1.19, 1.23)}
-    res = train("ppo", out=tmp_path / "ppo", env_kwargs=kw, timesteps=24_576, seed=0,
-                hyperparams={"learning_rate": 1e-3, "n_steps": 64}, progress_bar=False,
-                tensorboard=False, eval_freq=10**9)
-    ppo = evaluate(f"sb3:{res.out}", env_kwargs=kw, episodes=10)
+    fractions, efforts = [], []
+    for seed in (0, 1, 2):
+        res = train("ppo", out=tmp_path / f"ppo{seed}", env_kwargs=kw, timesteps=102_400, seed=seed,
+                    progress_bar=False, tensorboard=False, eval_freq=10**9, save_freq=10**9)
+        ppo = evaluate(f"sb3:{res.out}", env_kwargs=kw, episodes=10)
+        fractions.append(ppo.regular_fraction)
+        efforts.append(ppo.mean_effort)
     free = evaluate("no-control", env_kwargs=kw, episodes=10)
+    median = float(np.median(fractions))
     assert free.regular_fraction <= 0.2
-    assert ppo.regular_fraction >= 0.6 and ppo.regular_fraction >= free.regular_fraction + 0.5
-    assert ppo.mean_effort > 0.0  # it regularises by acting, not by an accident of the seeds
+    assert median >= 0.6 and median >= free.regular_fraction + 0.5, fractions
+    assert min(efforts) > 0.0  # it regularises by acting, not by an accident of the seeds
