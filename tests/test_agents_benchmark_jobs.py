@@ -127,19 +127,20 @@ def ray_session():
 
 
 def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_session):
-    # SAC past its learning_starts (2000): real gradient steps, two training seeds.
+    # SAC past its learning_starts (2048): real gradient steps, two training seeds. The
+    # budget is a whole number of the entry's 64-env vector steps (33).
     kw = dict(tasks=bm.select_tasks(bm.default_tasks(episodes=2), TASK), agents=["sac"], seeds=2,
-              budgets={"sac": 2100}, reps=200, runs=tmp_path / "runs")
+              budgets={"sac": 2112}, reps=200, runs=tmp_path / "runs")
     local = bm.run_benchmark(tmp_path / "local", workers=2, **kw)
     remote = bm.run_benchmark(tmp_path / "ray", backend="ray", **kw)
     assert local["runs"]["sac"]["scores"] == remote["runs"]["sac"]["scores"]
     assert (tmp_path / "local" / "results.json").read_bytes() == \
         (tmp_path / "ray" / "results.json").read_bytes()
     sac = [j for j in local["jobs"] if j["agent"] == "sac"]
-    assert [j["train"]["steps"] for j in sac] == [2100, 2100]
+    assert [j["train"]["steps"] for j in sac] == [2112, 2112]
     assert sac[0]["metrics"]["seed"] == sac[1]["metrics"]["seed"] == bm.HELD_OUT_SEED
     assert "sac" in local["aggregate"] and local["aggregate"]["sac"]["runs"] == 2
-    assert "**Training budgets: sac 2,100 steps" in (tmp_path / "ray" / "RESULTS.md").read_text()
+    assert "**Training budgets: sac 2,112 steps" in (tmp_path / "ray" / "RESULTS.md").read_text()
 
 
 @pytest.mark.parametrize(

@@ -4,10 +4,11 @@
 #       -conf agents/hyperparams/ppo.yml
 # Massively parallel PPO (Rudin et al. 2021): many envs in one native vector env, short
 # rollouts, few epochs of large minibatches. n_timesteps is the suite's standard budget
-# (1M env-steps). Throughput: benchmarks/bench_training.py; before this entry (16 envs,
-# 128-step rollouts, 10 epochs of 256, tanh, the Python reward wrapper) training ran at
-# ~1/10 of this rate in the same run. Learning: 0.9, 0.9, 1.0 closed-loop regular (3
-# seeds, 200k steps) on the noise-free chaotic window of
+# (1M env-steps). Throughput: benchmarks/bench_training.py measures this entry against
+# the one before it (16 envs, 128-step rollouts, 10 epochs of 256, tanh, the Python
+# reward wrapper) in the same run: 6.7x and 8.1x faster in two runs at load 14-18 on
+# 2 cores. Learning: 1.0, 0.8, 0.8 closed-loop regular at 102,400 steps and 0.9, 0.9,
+# 1.0 at 200,704 (3 seeds) on the noise-free chaotic window of
 # tests/test_agents_training.py, where the old entry scored 0.9 once (24,576 steps).
 gear_env/HelicalGear-v0: &gear
   n_envs: 256
