@@ -18,8 +18,9 @@ from agents import benchmark as bm
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "frequency-omega1.2-var0.00522"
-CLASSICAL_ONLY = ["--tasks", TASK, "--agents", "no-control", "--seeds", "3", "--episodes", "2",
-                  "--reps", "200", "--no-progress"]
+# A v0 task: --no-suite (the suite is the CLI's default).
+CLASSICAL_ONLY = ["--no-suite", "--tasks", TASK, "--agents", "no-control", "--seeds", "3",
+                  "--episodes", "2", "--reps", "200", "--no-progress"]
 
 
 def _cli(*args, **kw):
