@@ -20,8 +20,9 @@ from agents import jobs as bench_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "frequency-omega1.2-var0.00522"
-CLASSICAL_ONLY = ["--tasks", TASK, "--agents", "no-control", "--seeds", "3", "--episodes", "2",
-                  "--reps", "200", "--no-progress"]
+# A v0 task: --no-suite (the suite is the CLI's default).
+CLASSICAL_ONLY = ["--no-suite", "--tasks", TASK, "--agents", "no-control", "--seeds", "3",
+                  "--episodes", "2", "--reps", "200", "--no-progress"]
 
 
 def _cli(*args, **kw):
@@ -129,19 +130,20 @@ def ray_session():
 
 
 def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_session):
-    # SAC past its learning_starts (2000): real gradient steps, two training seeds.
+    # SAC past its learning_starts (2048): real gradient steps, two training seeds. The
+    # budget is a whole number of the entry's 64-env vector steps (33).
     kw = dict(tasks=bm.select_tasks(bench_jobs.default_tasks(episodes=2), TASK), agents=["sac"], seeds=2,
-              budgets={"sac": 2100}, reps=200, runs=tmp_path / "runs")
+              budgets={"sac": 2112}, reps=200, runs=tmp_path / "runs")
     local = bm.run_benchmark(tmp_path / "local", workers=2, **kw)
     remote = bm.run_benchmark(tmp_path / "ray", backend="ray", **kw)
     assert local["runs"]["sac"]["scores"] == remote["runs"]["sac"]["scores"]
     assert (tmp_path / "local" / "results.json").read_bytes() == \
         (tmp_path / "ray" / "results.json").read_bytes()
     sac = [j for j in local["jobs"] if j["agent"] == "sac"]
-    assert [j["train"]["steps"] for j in sac] == [2100, 2100]
+    assert [j["train"]["steps"] for j in sac] == [2112, 2112]
     assert sac[0]["metrics"]["seed"] == sac[1]["metrics"]["seed"] == agent_envs.HELD_OUT_SEED
     assert "sac" in local["aggregate"] and local["aggregate"]["sac"]["runs"] == 2
-    assert "**Training budgets: sac 2,100 steps" in (tmp_path / "ray" / "RESULTS.md").read_text()
+    assert "**Training budgets: sac 2,112 steps" in (tmp_path / "ray" / "RESULTS.md").read_text()
 
 
 @pytest.mark.parametrize(
@@ -164,5 +166,7 @@ def test_bad_options_are_one_line_and_exit_2(tmp_path, capsys, args, message):
 
 
 def test_list_tasks_prints_every_task_name(capsys):
-    assert bm.main(["--out", "unused", "--list-tasks"]) == 0
+    assert bm.main(["--out", "unused", "--list-tasks"]) == 0  # the suite is the default
+    assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.suite_tasks()]
+    assert bm.main(["--out", "unused", "--no-suite", "--list-tasks"]) == 0
     assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.default_tasks()]
