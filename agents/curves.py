@@ -282,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m agents.curves``: train, checkpoint, evaluate, aggregate, plot."""
     import argparse
 
-    from agents._common import ALGOS
+    from agents.envs import ALGOS
     from gear_env import suite
 
     p = argparse.ArgumentParser(prog="python -m agents.curves", description=__doc__.split("\n")[0])
