@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gear_env.params import MODEL_NAMES
+
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
 
@@ -102,14 +104,18 @@ def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True) ->
     g = parser.add_argument_group("model (defaults: MODEL.md)")
     if omega:
         g.add_argument("--omega", type=float, required=True, help="nondimensional mesh frequency ω")
+    g.add_argument("--model", choices=MODEL_NAMES, default="default",
+                   help="named model: default (MODEL.md, for control work) or printed (the paper's "
+                   "equations as printed, k_i2 x13, with the contact-length stiffness: to compare "
+                   "with the paper); --coupling/--stiffness/--friction override one of its fields")
     g.add_argument("--mu", type=float, default=None, help="friction coefficient μ (default 0.01)")
     g.add_argument("--variance", type=float, default=0.0, help="variance of Δω per mesh period (default 0)")
     g.add_argument("--seed", type=int, default=0, help="seed of the Δω generator (default 0)")
     g.add_argument(
         "--stiffness",
         choices=("constant", "contact-length"),
-        default="constant",
-        help="mesh-stiffness shape κ(θ) (default constant)",
+        default=None,
+        help="mesh-stiffness shape κ(θ) (default: the --model's; constant for default)",
     )
     g.add_argument(
         "--steps-per-period",
@@ -126,12 +132,12 @@ def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True) ->
     )
     g.add_argument("--noise-tau", type=float, default=None,
                    help="correlation time of --noise ou, in mesh periods (required by ou)")
-    g.add_argument("--coupling", choices=("backlash", "linear"), default="backlash",
-                   help="reading of the bearing coupling: k_i2 f(x13) (default, MODEL.md) or the "
-                   "paper's printed k_i2 x13")
-    g.add_argument("--friction", choices=("lambda", "eta", "eta-mu2"), default="lambda",
-                   help="reading of the friction factor: μλ(θ) (default, MODEL.md), μη with η = ±1, "
-                   "or μ²η (MODEL.md, Readings)")
+    g.add_argument("--coupling", choices=("backlash", "linear"), default=None,
+                   help="reading of the bearing coupling: k_i2 f(x13) (MODEL.md) or the "
+                   "paper's printed k_i2 x13 (default: the --model's)")
+    g.add_argument("--friction", choices=("lambda", "eta", "eta-mu2"), default=None,
+                   help="reading of the friction factor: μλ(θ) (MODEL.md), μη with η = ±1, "
+                   "or μ²η (MODEL.md, Readings; default: the --model's)")
 
 
 def model_from_args(args: argparse.Namespace):
@@ -139,10 +145,13 @@ def model_from_args(args: argparse.Namespace):
     from gear_env import _validate as v
     from gear_env.params import ModelParams
 
-    changes = {"stiffness": args.stiffness, "coupling": args.coupling, "friction": args.friction}
+    # An explicit --coupling/--stiffness/--friction overrides that field of --model's preset;
+    # the returned parameters' `model_overrides` records it.
+    changes = {k: getattr(args, k) for k in ("stiffness", "coupling", "friction")
+               if getattr(args, k) is not None}
     if args.mu is not None:
         changes["mu"] = v.nonnegative("--mu", args.mu)  # named as the user typed it
-    return ModelParams().replace(**changes)
+    return ModelParams.preset(args.model, **changes)
 
 
 def operating_options_from_args(args: argparse.Namespace) -> tuple[float, int, int]:
@@ -193,10 +202,12 @@ def _poincare(args: argparse.Namespace) -> int:
     pts = dyn.period_map(x0, omegas, params=params, steps_per_period=steps, record=periods)
     v.check_run(pts, x0=x0, omegas=omegas, params=params, steps_per_period=steps, omega=omega)
     if args.json:
-        dump_json({"omega": omega, "mu": params.mu, "variance": variance, "points": pts.tolist()})
+        dump_json({"omega": omega, "mu": params.mu, "variance": variance, **params.model_record(),
+                   "points": pts.tolist()})
         return 0
     print(
-        f"# Poincaré points (θ ≡ 0 mod 2π), ω = {omega}, μ = {params.mu}, variance = {variance}, "
+        f"# Poincaré points (θ ≡ 0 mod 2π), model {params.model_label}, ω = {omega}, "
+        f"μ = {params.mu}, variance = {variance}, "
         f"periods {transient + 1}..{transient + periods}"
     )
     header = "period " + " ".join(f"{'x' + str(i + 1):>12s}" for i in range(dyn.N_STATE))

@@ -23,6 +23,17 @@ STIFFNESS_MODES = ("constant", "contact-length")
 COUPLING_MODES = ("backlash", "linear")
 #: Readings of the paper's friction factor μη (docs/MODEL.md, "Readings").
 FRICTION_MODES = ("lambda", "eta", "eta-mu2")
+#: The fields a named model sets (`ModelParams.preset`); anything else keeps MODEL.md's value.
+PRESET_FIELDS = ("coupling", "stiffness", "friction")
+#: Named models. "default": MODEL.md (the physically consistent bearing coupling k_i2·f(x13),
+#: constant stiffness). "printed": the paper's nondimensional equations as printed (bearing
+#: coupling k_i2·x13) with the contact-length stiffness L(θ) its text names, the reading
+#: closest to the paper in docs/reproduction/REPORT.md, section 8.
+PRESETS: dict[str, dict[str, str]] = {
+    "default": {"coupling": "backlash", "stiffness": "constant", "friction": "lambda"},
+    "printed": {"coupling": "linear", "stiffness": "contact-length", "friction": "lambda"},
+}
+MODEL_NAMES = tuple(PRESETS)
 
 # Layout of the packed coefficient vector (see ModelParams.pack and dynamics.py).
 C_XI1 = 0  # xi_11 .. xi_71  (7 entries)
@@ -206,6 +217,11 @@ class ModelParams:
             (the same with μ² for μ: the paper's μ η F_f with F_f = μ F_m).
         delta_xi: Added mesh damping Δξ (the env's damping action). 0 outside the env.
         geometry: The gear pair, for λ(θ), Λ(θ) and L(θ).
+        model: The named model (`PRESETS`) these parameters were built from, for the
+            record only: it never enters the dynamics, equality, hashing or ``repr``
+            (so caches keyed by the parameters are shared). ``ModelParams.preset(name)``
+            sets it with the preset's fields; `model_overrides` lists the preset fields
+            changed since, so a record never claims a preset it does not follow.
     """
 
     xi1: tuple[float, ...] = (0.043, 0.043, 0.016, 0.0076, 0.0076, 0.0028, 0.084)  # paper
@@ -223,6 +239,41 @@ class ModelParams:
     friction: str = "lambda"  # MODEL.md: contact-line-weighted sliding direction
     delta_xi: float = 0.0  # MODEL.md: 0 outside the env
     geometry: GearGeometry = field(default_factory=GearGeometry)
+    model: str = field(default="default", compare=False, repr=False)
+
+    @classmethod
+    def preset(cls, name: str = "default", **changes) -> ModelParams:
+        """The named model ``name`` (`MODEL_NAMES`), with ``changes`` applied on top.
+
+        ``ModelParams.preset(name="default", **changes) -> ModelParams``
+
+        "default" is MODEL.md's model and packs bit-identically to ``ModelParams()``;
+        "printed" is the paper's equations as printed (``coupling="linear"``) with the
+        contact-length stiffness (``stiffness="contact-length"``). ``changes`` are
+        `replace` keywords; a changed preset field shows in `model_overrides`.
+
+        Raises:
+            ValueError: For an unknown name or an invalid change.
+        """
+        v.choice("model", name, MODEL_NAMES)
+        p = cls(model=name, **PRESETS[name])
+        return p.replace(**changes) if changes else p
+
+    @property
+    def model_overrides(self) -> dict[str, str]:
+        """The preset fields (`PRESET_FIELDS`) whose value differs from the named model's."""
+        preset = PRESETS[self.model]
+        return {k: getattr(self, k) for k in PRESET_FIELDS if getattr(self, k) != preset[k]}
+
+    @property
+    def model_label(self) -> str:
+        """The model's name with its overrides, e.g. ``"printed"`` or ``"printed, friction=eta"``."""
+        extra = self.model_overrides
+        return ", ".join([self.model, *(f"{k}={val}" for k, val in extra.items())])
+
+    def model_record(self) -> dict:
+        """``{"model": name, "model_overrides": {field: value}}`` for a run's record."""
+        return {"model": self.model, "model_overrides": self.model_overrides}
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -245,6 +296,7 @@ class ModelParams:
         v.choice("coupling", self.coupling, COUPLING_MODES)
         v.choice("friction", self.friction, FRICTION_MODES)
         set_(self, "delta_xi", v.nonnegative("delta_xi", self.delta_xi))
+        v.choice("model", self.model, MODEL_NAMES)
         if not isinstance(self.geometry, GearGeometry):
             raise ValueError(f"`geometry` must be a GearGeometry, got {self.geometry!r}.")
 

@@ -292,7 +292,7 @@ def _mark_diverged(points: np.ndarray) -> np.ndarray:
 
 def _meta(transient: int, steps: int, params: ModelParams) -> dict:
     return {"transient": transient, "steps_per_period": steps, "mu": params.mu,
-            "params": repr(params)}
+            "params": repr(params), "model": params.model_label}
 
 
 class _NoBar:

@@ -308,6 +308,7 @@ def chaos_map(
                       workers=workers, progress=progress, desc="map", on_result=done)
     if param != "variance":
         opts = {**opts, "variance": base_variance}
+    opts = {**opts, **base.model_record()}  # the record only: not in the resume key
     return ChaosMap(omega=grid, values=vals, param=param, seeds=seed_arr, options=opts, **out)
 
 

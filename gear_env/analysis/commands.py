@@ -21,8 +21,14 @@ from gear_env.cli import (
     output_dir,
     output_path,
 )
+from gear_env.params import MODEL_NAMES
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def _model_prefix(params) -> str:
+    """``"model printed: "`` for a named or overridden model; nothing for the plain default."""
+    return "" if params.model_label == "default" else f"model {params.model_label}: "
 
 
 def _classify(args) -> int:
@@ -32,13 +38,14 @@ def _classify(args) -> int:
     variance, seed, steps = operating_options_from_args(args)
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 64)
-    r = classify(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
+    params = model_from_args(args)
+    r = classify(params, omega, variance=variance, seed=seed, transient=transient,
                  n_periods=periods, steps_per_period=steps, **noise_options_from_args(args))
     if args.json:
-        dump_json(r.to_json())
+        dump_json({**r.to_json(), **params.model_record()})
     else:
         period = "" if r.period is None else f" (period {r.period})"
-        print(f"ω = {omega:g}, variance = {variance:g}: {r.regime}{period}; "
+        print(f"{_model_prefix(params)}ω = {omega:g}, variance = {variance:g}: {r.regime}{period}; "
               f"λ = {r.lyapunov:+.5f} per unit τ, dispersion = {r.dispersion:.4g}")
     return 0
 
@@ -51,17 +58,18 @@ def _lyapunov(args) -> int:
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
     d0 = v.positive("--d0", args.d0)
-    r = lyapunov(model_from_args(args), omega, variance=variance, seed=seed, transient=transient,
+    params = model_from_args(args)
+    r = lyapunov(params, omega, variance=variance, seed=seed, transient=transient,
                  n_periods=periods, steps_per_period=steps, d0=d0,
                  **noise_options_from_args(args))
     checkpoints = sorted({max(1, len(r.history) * q // 4) for q in (1, 2, 3, 4)})
     conv = [{"tau": float(r.tau[i - 1]), "exponent": float(r.history[i - 1])} for i in checkpoints]
     if args.json:
-        dump_json({"omega": omega, "variance": variance, "exponent": r.exponent,
-                   "per_period": r.per_period, "convergence": conv})
+        dump_json({"omega": omega, "variance": variance, **params.model_record(),
+                   "exponent": r.exponent, "per_period": r.per_period, "convergence": conv})
     else:
-        print(f"ω = {omega:g}, variance = {variance:g}: λ = {r.exponent:+.6f} per unit τ "
-              f"({r.per_period:+.6f} per mesh period)")
+        print(f"{_model_prefix(params)}ω = {omega:g}, variance = {variance:g}: "
+              f"λ = {r.exponent:+.6f} per unit τ ({r.per_period:+.6f} per mesh period)")
         for c in conv:
             print(f"  after τ = {c['tau']:10.1f}: λ = {c['exponent']:+.6f}")
     return 0
@@ -124,7 +132,7 @@ def _reproduce(args) -> int:
     from gear_env.analysis.reproduce import reproduce
 
     output_dir("--out", args.out)
-    path = reproduce(args.out, progress=not args.no_progress, quick=args.quick)
+    path = reproduce(args.out, progress=not args.no_progress, quick=args.quick, model=args.model)
     print(f"wrote {path}")
     return 0
 
@@ -199,6 +207,10 @@ def register(subparsers) -> None:
                     "About 6-12 minutes on 2 cores from a cold cache.",
     )
     p.add_argument("--out", required=True, help="output directory (created)")
+    p.add_argument("--model", choices=MODEL_NAMES, default="default",
+                   help="named model the report is drawn from: default (MODEL.md) or printed "
+                   "(the paper's equations as printed, with the contact-length stiffness); its "
+                   "first table compares both with the paper claim by claim")
     p.add_argument("--quick", action="store_true", help="coarse grids, for testing (< 1 minute)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_reproduce)

@@ -30,7 +30,7 @@ from gear_env.analysis.indicators import (
     period_ratios_nb,
 )
 from gear_env.noise import MIN_FREQUENCY_FRACTION, NOISE_MODELS, check_noise, ou_next_nb
-from gear_env.params import STIFFNESS_MODES, ModelParams
+from gear_env.params import MODEL_NAMES, PRESETS, STIFFNESS_MODES, ModelParams
 
 CONTROL_MODES = ("frequency", "damping", "both")
 SCENARIOS = ("constant", "run-up", "profile")
@@ -231,6 +231,7 @@ class EnvConfig:
     observe: str = "full"
     sensor_noise: float = 0.0
     rate_limit: float | None = None
+    model: str = "default"  # gear_env.params.MODEL_NAMES: the named model of params()
 
     @classmethod
     def build(cls, **kw: Any) -> EnvConfig:
@@ -272,12 +273,15 @@ class EnvConfig:
         rate_limit = kw.get("rate_limit")
         if rate_limit is not None:
             rate_limit = v.positive("rate_limit", rate_limit)
+        model = v.choice("model", kw.get("model", "default"), MODEL_NAMES)
+        stiffness = kw.get("stiffness")  # None: the named model's
+        stiffness = PRESETS[model]["stiffness"] if stiffness is None else stiffness
         cfg = cls(
             control=control,
             omega0=omega0,
             variance=_variances(kw["variance"]),
             mu=v.in_range("mu", kw["mu"], 0.0, MU_MAX),
-            stiffness=v.choice("stiffness", kw["stiffness"], STIFFNESS_MODES),
+            stiffness=v.choice("stiffness", stiffness, STIFFNESS_MODES),
             max_detuning=max_detuning,
             max_damping=v.in_range("max_damping", kw["max_damping"], 0.0, MAX_DAMPING_MAX),
             periods_per_step=p,
@@ -296,6 +300,7 @@ class EnvConfig:
             observe=v.choice("observe", kw.get("observe", "full"), OBSERVE_MODES),
             sensor_noise=v.nonnegative("sensor_noise", kw.get("sensor_noise", 0.0)),
             rate_limit=rate_limit,
+            model=model,
         )
         return cfg
 
@@ -346,8 +351,8 @@ class EnvConfig:
         return max(self.history, self.dispersion_window)
 
     def params(self) -> ModelParams:
-        """The model of this env: MODEL.md defaults with ``mu`` and ``stiffness`` set."""
-        return ModelParams(mu=self.mu, stiffness=self.stiffness)
+        """The model of this env: the named ``model`` with ``mu`` and ``stiffness`` set."""
+        return ModelParams.preset(self.model, mu=self.mu, stiffness=self.stiffness)
 
     def neutral_action(self) -> np.ndarray:
         """The action meaning "no control": no detuning (0) and no added damping (-1)."""
@@ -446,7 +451,7 @@ def chaotic_windows_cached(
     Raises:
         ValueError: If the analysis finds no such window for these parameters.
     """
-    key = (params, float(variance), int(steps_per_period))
+    key = (params, params.model, float(variance), int(steps_per_period))
     if key not in _WINDOW_CACHE:
         from gear_env.analysis.regime import chaotic_windows  # heavy: a Lyapunov sweep
 

@@ -159,7 +159,11 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
       once per process and cached).
     - ``variance``: Var(Δω); a float (default 0.00522, the paper's middle level) or a list
       to sample from each episode.
-    - ``mu`` (0.01) and ``stiffness`` ("constant" or "contact-length"): the model.
+    - ``model``: the named model, "default" (MODEL.md, for control work) or "printed"
+      (the paper's equations as printed with the contact-length stiffness, to compare
+      with the paper; ``gear_env.params.ModelParams.preset``). ``mu`` (0.01) and
+      ``stiffness`` ("constant" or "contact-length"; default: the model's) set those
+      fields of it.
     - ``max_detuning`` (0.05): relative frequency band. ``max_damping`` (0.05): largest Δξ.
     - ``periods_per_step`` (1), ``steps_per_period`` (128): mesh periods per agent step
       and RK4 steps per mesh period; both are attributes.
@@ -248,7 +252,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
         omega0: float | tuple[float, float] | str = 1.2,
         variance: float | list[float] = 0.00522,
         mu: float = 0.01,
-        stiffness: str = "constant",
+        stiffness: str | None = None,
         max_detuning: float = 0.05,
         max_damping: float = 0.05,
         periods_per_step: int = 1,
@@ -267,6 +271,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
         observe: str = "full",
         sensor_noise: float = 0.0,
         rate_limit: float | None = None,
+        model: str = "default",
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         render_mode: str | None = None,
@@ -280,6 +285,7 @@ class HelicalGearEnv(cm.CoreAccess, gym.Env):
             dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
             profile=profile, plant=plant,
             observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
+            model=model,
         )
         reward = v.choice("reward", reward, cm.REWARDS)
         lyapunov_weight = v.nonnegative("lyapunov_weight", lyapunov_weight)

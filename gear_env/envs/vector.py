@@ -88,7 +88,7 @@ class HelicalGearVectorEnv(cm.CoreAccess, VectorEnv):
         omega0: float | tuple[float, float] | str = 1.2,
         variance: float | list[float] = 0.00522,
         mu: float = 0.01,
-        stiffness: str = "constant",
+        stiffness: str | None = None,
         max_detuning: float = 0.05,
         max_damping: float = 0.05,
         periods_per_step: int = 1,
@@ -107,6 +107,7 @@ class HelicalGearVectorEnv(cm.CoreAccess, VectorEnv):
         observe: str = "full",
         sensor_noise: float = 0.0,
         rate_limit: float | None = None,
+        model: str = "default",
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         max_episode_steps: int | None = 256,
@@ -127,6 +128,7 @@ class HelicalGearVectorEnv(cm.CoreAccess, VectorEnv):
             dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
             profile=profile, plant=plant,
             observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
+            model=model,
         )
         n = v.integer_at_least("num_envs", num_envs, 1)
         if max_episode_steps is not None:
