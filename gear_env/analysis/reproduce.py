@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gear_env import _validate as v
 from gear_env.analysis import bifurcation as bif
 from gear_env.analysis import plotting
 from gear_env.analysis import regime as reg
@@ -23,7 +24,7 @@ from gear_env.analysis import sensitivity as sens
 from gear_env.analysis.chaosmap import chaos_map, map_figure
 from gear_env.analysis.poincare import poincare_section
 from gear_env.analysis.timeseries import time_series
-from gear_env.params import ModelParams
+from gear_env.params import MODEL_NAMES, ModelParams
 
 #: The ω values the paper names, with what the paper reports there.
 PAPER_OMEGAS = (
@@ -68,15 +69,18 @@ def _fmt(x, spec=".3f") -> str:
     return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
 
 
-def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
+def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "default") -> Path:
     """Regenerate the paper's figures and table with this model into ``out/REPORT.md``.
 
-    ``reproduce(out; progress=True, quick=False) -> Path``
+    ``reproduce(out; progress=True, quick=False, model="default") -> Path``
 
     Args:
         out: Output directory (created if missing).
         progress: Show a tqdm progress bar over the tasks. Default True.
         quick: Coarse grids and short runs (for tests); the report says so. Default False.
+        model: The named model (``ModelParams.preset``) every figure and table is drawn
+            from: "default" (MODEL.md) or "printed". The first table compares both
+            named models with the paper, claim by claim. Default "default".
 
     Returns:
         The path of REPORT.md.
@@ -89,13 +93,14 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ValueError(f"`out` directory {str(out)!r} cannot be created: {exc.strerror}.") from None
+    v.choice("model", model, MODEL_NAMES)
     s = QUICK if quick else FULL
     t_start = time.perf_counter()
-    base = ModelParams()
+    base = ModelParams.preset(model)
     variances = (0.0, *PAPER_VARIANCES)
     grid = reg._grid(0.46, 1.6, s.step)
     tasks = 5 + len(PAPER_OMEGAS) + 2 * len(PAPER_VARIANCES) + 1 + 4 + 2 * len(variances)
-    tasks += sens.n_units(len(PAPER_VARIANCES)) + 1
+    tasks += sens.n_units(len(PAPER_VARIANCES)) + 1 + 2 * len(MODEL_NAMES)
     from tqdm.auto import tqdm
 
     bar = tqdm(total=tasks, desc="reproduce", unit="task", disable=not progress)
@@ -203,6 +208,15 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
         ]
         step(f"onset seeds, variance {var:g}")
 
+    # 0. The claim-by-claim table: every named model, the run's own from sections 2, 5 and 7.
+    claims = {}
+    for name in MODEL_NAMES:
+        own = name == model
+        claims[name] = _claims(ModelParams.preset(name), s, w_bif,
+                               onsets={var: onsets[(var, 0.8)] for var in variances} if own else None,
+                               named=named if own else None, fric=fric if own else None,
+                               variances=variances, tick=step)
+
     # 8. Sensitivity to the readings of the paper (issue 13), cached on disk per sweep.
     t_sens = time.perf_counter()
     study = sens.sensitivity_study(
@@ -245,10 +259,26 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
             chaos_windows=reg._intervals(grid, chaotic),
         )
 
-    text = _report(s, quick, elapsed, figs, named, noisy, fric, mu_diff, onsets, stats,
-                   variances, hyst, seed_onsets)
-    text += "\n" + _sensitivity_report(study, figs, sens_elapsed)
-    text += "\n" + _map_report(cmap, figs, map_elapsed, onsets)
+    text = _render(dict(
+        model=model, s=s, quick=quick, elapsed=elapsed, figs=figs, named=named, noisy=noisy,
+        fric=fric, mu_diff=mu_diff, onsets=onsets, stats=stats, variances=variances, hyst=hyst,
+        seed_onsets=seed_onsets, claims=claims, study=study, sens_elapsed=sens_elapsed, cmap=cmap,
+        map_elapsed=map_elapsed, diverged=diverged))
+    path = out / "REPORT.md"
+    tmp = path.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)  # atomic: a killed run never leaves half a report
+    return path
+
+
+def _render(d: dict) -> str:
+    """The text of REPORT.md from the results `reproduce` computed."""
+    text = _report(d["s"], d["quick"], d["elapsed"], d["figs"], d["named"], d["noisy"], d["fric"],
+                   d["mu_diff"], d["onsets"], d["stats"], d["variances"], d["hyst"],
+                   d["seed_onsets"], d["model"], d["claims"])
+    text += "\n" + _sensitivity_report(d["study"], d["figs"], d["sens_elapsed"])
+    text += "\n" + _map_report(d["cmap"], d["figs"], d["map_elapsed"], d["onsets"])
+    diverged = d["diverged"]
     n_div = sum(diverged.values())
     text += (
         "\n## Divergence check\n\n"
@@ -256,11 +286,62 @@ def reproduce(out, *, progress: bool = True, quick: bool = False) -> Path:
            f"{n_div} bifurcation values diverged (NaN, left out of the figures): "
            + ", ".join(f"{k}: {n}" for k, n in diverged.items() if n) + ".\n")
     )
-    path = out / "REPORT.md"
-    tmp = path.with_suffix(".md.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)  # atomic: a killed run never leaves half a report
-    return path
+    return text
+
+
+#: The ω values of the claim table: the paper's named points without 0.801 and 1.06
+#: (quasi-periodic "multiple points" and the fractal map, both in section 2).
+CLAIM_OMEGAS = (0.464, 0.473, 0.522, 0.636, 1.069, 1.194)
+#: The local up/down sweep that looks for the jump near 0.522.
+JUMP_RANGE = (0.46, 0.60)
+
+
+@dataclass(frozen=True)
+class Claims:
+    """One named model's answer to each claim of the paper (the report's first table).
+
+    Attributes:
+        regimes: ω → ClassifyResult at the paper's ω values (`PAPER_OMEGAS`).
+        jump: Intervals of the local sweep `JUMP_RANGE` where up and down differ.
+        onsets: variance → OnsetResult of the scan from 0.8.
+        friction: μ → (ClassifyResult at ω = 1.07, peak-to-peak x13 there).
+    """
+
+    regimes: dict
+    jump: tuple
+    onsets: dict
+    friction: dict
+
+
+def _claims(params: ModelParams, s: _Settings, w_bif: np.ndarray, *, onsets, named, fric,
+            variances, tick) -> Claims:
+    """The claims of the paper under ``params``; reuses the sections' results if given."""
+    if named is not None:
+        regimes = {w: r for w, _, r, _ in named}
+    else:
+        regimes = {w: reg.classify(params, w, transient=s.transient, n_periods=s.n_periods)
+                   for w, _ in PAPER_OMEGAS}
+    w_loc = w_bif[(w_bif >= JUMP_RANGE[0] - 1e-12) & (w_bif <= JUMP_RANGE[1] + 1e-12)]
+    loc = bif.bifurcation(params, w_loc, transient=s.bif_transient, n_points=s.bif_points,
+                          direction="both")
+    jump = reg._intervals(w_loc, np.array([_hausdorff(u[-32:, 12], d[-32:, 12]) > 0.02
+                                           for u, d in zip(loc.up, loc.down, strict=True)]))
+    tick(f"claims {params.model}: regimes and jump")
+    if onsets is None:
+        onsets = {var: reg.chaos_onset(params, variance=var, omega_from=0.8, step=s.step,
+                                       refine=s.refine, transient=s.transient,
+                                       n_periods=s.n_periods) for var in variances}
+    if fric is not None:
+        friction = {mu: (f[2], f[3]) for mu, f in fric.items()}
+    else:
+        friction = {}
+        for mu in (0.0, 0.5):
+            p = params.replace(mu=mu)
+            ts = time_series(p, 1.07, transient=s.transient, n_periods=40, n_points=400)
+            r = reg.classify(p, 1.07, transient=s.transient, n_periods=s.n_periods)
+            friction[mu] = (r, float(np.ptp(ts.states[:, 12])))
+    tick(f"claims {params.model}: onsets and friction")
+    return Claims(regimes, jump, onsets, friction)
 
 
 def _map_onset(cmap, row: int, flags: np.ndarray, start: float = 0.8) -> float | None:
