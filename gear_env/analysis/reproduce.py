@@ -97,6 +97,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
     s = QUICK if quick else FULL
     t_start = time.perf_counter()
     base = ModelParams.preset(model)
+    tag = "" if model == "default" else f" [model {model}]"  # default figures unchanged
     variances = (0.0, *PAPER_VARIANCES)
     grid = reg._grid(0.46, 1.6, s.step)
     tasks = 5 + len(PAPER_OMEGAS) + 2 * len(PAPER_VARIANCES) + 1 + 4 + 2 * len(variances)
@@ -117,7 +118,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
     diverged = {"deterministic": det.n_diverged}
     figs["bif_det"] = plotting.bifurcation_figure(
         det, out / "bifurcation_deterministic.png",
-        title="Deterministic bifurcation diagram (μ = 0.01), up (blue) and down (red) sweeps").name
+        title="Deterministic bifurcation diagram (μ = 0.01), up (blue) and down (red) sweeps" + tag).name
     jump = np.array([_hausdorff(u[-32:, 12], d[-32:, 12]) > 0.02
                      for u, d in zip(det.up, det.down, strict=True)])
     hyst = reg._intervals(w_bif, jump)
@@ -132,7 +133,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
     figs["lyap"] = plotting.lyapunov_figure(
         grid, {f"variance {var:g}": [r.lyapunov for r in sweeps[var]] for var in variances},
         out / "lyapunov_vs_omega.png", tol=reg.DEFAULT_LYAPUNOV_TOL,
-        title="Largest Lyapunov exponent over ω (fresh start, seed 0)").name
+        title="Largest Lyapunov exponent over ω (fresh start, seed 0)" + tag).name
     step("Lyapunov curves")
 
     # 3. The paper's ω values: 4-panel figures and regimes.
@@ -140,7 +141,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
     for w, paper_says in PAPER_OMEGAS:
         ts = time_series(base, w, transient=s.transient, n_periods=40, n_points=400)
         name = f"timeseries_omega_{w:.3f}.png"
-        plotting.timeseries_figure(ts, out / name, title=f"ω = {w} (deterministic, μ = 0.01)")
+        plotting.timeseries_figure(ts, out / name, title=f"ω = {w} (deterministic, μ = 0.01)" + tag)
         r = reg.classify(base, w, transient=s.transient, n_periods=s.n_periods)
         named.append((w, paper_says, r, name))
         step(f"ω = {w}")
@@ -154,7 +155,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
         diverged[f"variance {var:g}"] = res.n_diverged
         noisy[var] = plotting.bifurcation_figure(
             res, out / f"bifurcation_variance_{var:g}.png",
-            title=f"Stochastic bifurcation diagram, Δω ~ N(0, {var:g}), seed 0").name
+            title=f"Stochastic bifurcation diagram, Δω ~ N(0, {var:g}), seed 0" + tag).name
         step(f"stochastic bifurcation {var:g}")
 
     # 5. Poincaré maps at ω = 0.464 for each variance.
@@ -162,7 +163,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
             for var in variances]
     figs["p464"] = plotting.poincare_grid_figure(
         secs, [f"variance {var:g}" for var in variances], out / "poincare_0.464_variances.png",
-        title="Poincaré maps at ω = 0.464").name
+        title="Poincaré maps at ω = 0.464" + tag).name
     step("Poincaré maps at 0.464")
 
     # 6. Friction: μ = 0 against μ = 0.5.
@@ -174,11 +175,11 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
         diverged[f"μ = {mu:g}"] = res.n_diverged
         b_name = plotting.bifurcation_figure(
             res, out / f"bifurcation_mu_{mu:g}.png",
-            title=f"Deterministic bifurcation diagram, μ = {mu:g}").name
+            title=f"Deterministic bifurcation diagram, μ = {mu:g}" + tag).name
         step(f"bifurcation μ = {mu:g}")
         ts = time_series(p, 1.07, transient=s.transient, n_periods=40, n_points=400)
         t_name = f"timeseries_omega_1.07_mu_{mu:g}.png"
-        plotting.timeseries_figure(ts, out / t_name, title=f"ω = 1.07, μ = {mu:g}")
+        plotting.timeseries_figure(ts, out / t_name, title=f"ω = 1.07, μ = {mu:g}" + tag)
         r = reg.classify(p, 1.07, transient=s.transient, n_periods=s.n_periods)
         amp = float(np.ptp(ts.states[:, 12]))
         fric[mu] = (b_name, t_name, r, amp, res)
@@ -234,7 +235,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
                      n_periods=m_np, workers=1 if quick else None)
     cmap.save(out / "chaos_map_variance.npz")
     figs["map"] = map_figure(cmap, out / "chaos_map_variance.png",
-                             title="Chaos map over (ω, Var Δω): seed-mean λ and chaotic fraction").name
+                             title="Chaos map over (ω, Var Δω): seed-mean λ and chaotic fraction" + tag).name
     map_elapsed = time.perf_counter() - t_map
     step("chaos map (ω, variance)")
     bar.close()
