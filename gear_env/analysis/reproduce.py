@@ -264,7 +264,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
         model=model, s=s, quick=quick, elapsed=elapsed, figs=figs, named=named, noisy=noisy,
         fric=fric, mu_diff=mu_diff, onsets=onsets, stats=stats, variances=variances, hyst=hyst,
         seed_onsets=seed_onsets, claims=claims, study=study, sens_elapsed=sens_elapsed, cmap=cmap,
-        map_elapsed=map_elapsed, diverged=diverged))
+        map_elapsed=map_elapsed, diverged=diverged, sweeps=sweeps, grid=grid, mu_sweeps=mu_sweeps))
     path = out / "REPORT.md"
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text(text)
