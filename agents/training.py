@@ -7,7 +7,8 @@ numbers), trains on the native vector env through its SB3 adapter, and writes::
 
     DIR/model.zip            the final model
     DIR/vecnormalize.pkl     the VecNormalize statistics, when the entry sets ``normalize``
-    DIR/config.yml           the merged hyperparameters, env kwargs, seed and versions
+    DIR/config.yml           the merged hyperparameters, env kwargs, the env's named model
+                             (env_model), seed and versions
     DIR/best/                EvalCallback's best model (and its vecnormalize.pkl)
     DIR/checkpoints/         CheckpointCallback's models (+ vecnormalize / replay buffer)
     DIR/eval/evaluations.npz EvalCallback's learning curve
@@ -352,6 +353,7 @@ def train(
 
     n_envs_ = v.integer_at_least("n_envs", raw.get("n_envs", 1), 1)
     env = make_vec_env(env_id, merged_env_kwargs, n_envs_, seed)
+    model_record = _model_record(env)
     n_actions = int(np.prod(env.action_space.shape))
     model_kwargs, meta = split_hyperparams(raw, n_actions)
     # One eval env suffices: episodes are short and EvalCallback runs them in sequence.
@@ -407,7 +409,7 @@ def train(
     remaining = max(total - int(model.num_timesteps), 0)
     # Written now too, so that checkpoints can be evaluated while training runs.
     _write_config(out, _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta,
-                               model, None, resumed_from))
+                               model, None, resumed_from, model_record))
     t0 = time.perf_counter()
     if remaining > 0:
         model.learn(
@@ -426,7 +428,7 @@ def train(
         vn_path = out / "vecnormalize.pkl"
         env.save(str(vn_path))
     config = _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta, model,
-                     train_seconds, resumed_from)
+                     train_seconds, resumed_from, model_record)
     config_path = _write_config(out, config)
     eval_log = eval_dir / "evaluations.npz"
     env.close()
@@ -445,8 +447,18 @@ def train(
     )
 
 
+def _model_record(venv) -> dict[str, Any] | None:
+    """The env's named model and its overrides (``ModelParams.model_record``), if it has one."""
+    try:
+        params = venv.get_attr("params", [0])[0]
+    except (AttributeError, IndexError):
+        return None
+    record = getattr(params, "model_record", None)
+    return record() if callable(record) else None
+
+
 def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, train_seconds,
-            resumed_from) -> dict[str, Any]:
+            resumed_from, model_record=None) -> dict[str, Any]:
     import stable_baselines3
     import torch
 
@@ -454,6 +466,8 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
         "algo": algo,
         "env_id": env_id,
         "env_kwargs": env_kwargs,
+        # The named model of the env (gear_env.params.PRESETS) and any field changed on top.
+        "env_model": model_record,
         "seed": seed,
         "n_envs": n_envs,
         "n_timesteps": total,

@@ -96,7 +96,8 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
     v.choice("model", model, MODEL_NAMES)
     s = QUICK if quick else FULL
     t_start = time.perf_counter()
-    base = ModelParams.preset(model)
+    # ModelParams() is ModelParams.preset("default"); the call keeps tests' stand-ins working.
+    base = ModelParams() if model == "default" else ModelParams.preset(model)
     tag = "" if model == "default" else f" [model {model}]"  # default figures unchanged
     variances = (0.0, *PAPER_VARIANCES)
     grid = reg._grid(0.46, 1.6, s.step)
@@ -213,7 +214,7 @@ def reproduce(out, *, progress: bool = True, quick: bool = False, model: str = "
     claims = {}
     for name in MODEL_NAMES:
         own = name == model
-        claims[name] = _claims(ModelParams.preset(name), s, w_bif,
+        claims[name] = _claims(base if own else ModelParams.preset(name), s, w_bif,
                                onsets={var: onsets[(var, 0.8)] for var in variances} if own else None,
                                named=named if own else None, fric=fric if own else None,
                                variances=variances, tick=step)
@@ -404,6 +405,9 @@ def _map_report(cmap, figs: dict, elapsed: float, onsets) -> str:
     first = float(cmap.omega[np.flatnonzero(cmap.omega >= 0.8 - 1e-12)[0]])
     at_start = [v for v, _, d in rows if d is not None and abs(d - first) < 1e-9]
     falls = all(w is not None and det is not None and w < det - 0.005 for _, w in paper_rows)
+    below = [v for v, w in paper_rows if w is not None and det is not None and w < det - 0.005]
+    shifts_up = bool(paper_rows) and paper_rows[-1][1] is not None and det is not None \
+        and paper_rows[-1][1] > det + 0.005
     moved = ", ".join(f"{v:g}: {_fmt(w, '.2f')}" for v, w in paper_rows)
     a("**What it shows about the paper's onset table.** "
       f"By the exponent the first chaotic ω above 0.8 is {_fmt(det, '.2f')} without noise and "
@@ -411,17 +415,19 @@ def _map_report(cmap, figs: dict, elapsed: float, onsets) -> str:
       + ("The exponent's onset does fall with the variance here. " if falls else
          "It does not fall towards the paper's values: the chaotic window above 0.8 stays near "
          "1.2 and, at the largest variances, narrows and shifts up (noise-induced order: two "
-         "nearby states under the same Δω sequence synchronise). ")
+         "nearby states under the same Δω sequence synchronise). " if not below and shifts_up else
+         "It does not fall below the noise-free value at every one of the paper's variances"
+         + (f" (it does at {', '.join(f'{v:g}' for v in below)})" if below else "") + ". ")
       + f"The dispersion criterion (D > {reg.DEFAULT_DISPERSION_THRESHOLD:g}) already holds at "
       f"ω = {first:.2f}, the start of the search, for the variances "
       f"{', '.join(f'{v:g}' for v in at_start) or 'none'}: a scattered Poincaré map, which is "
       "what the paper's onset table reads, but which a noisy periodic orbit gives as well. "
       + ("Where the two criteria part, the table's falling onset is a property of the scatter "
          "criterion, not of the exponent, in this model (sections 6 and 8 reach the same answer)."
-         if not falls else
-         "Here the exponent's onset falls with the variance while the scatter criterion fires at "
-         "the start: the falling onset of the paper's table is matched, in trend, by the exponent "
-         "(section 0 compares both criteria with the paper)."))
+         if not falls and not below else
+         "Here the exponent's onset moves below the noise-free value with the variance while the "
+         "scatter criterion fires at the start: the falling onset of the paper's table is "
+         "matched, in trend, by the exponent (section 0 compares both criteria with the paper)."))
     a("")
     return "\n".join(L)
 
@@ -835,6 +841,12 @@ def _short(says: str) -> str:
     return "C" if "chaos" in s else ("QP" if "quasi" in s else "P")
 
 
+def _regime_short(r) -> str:
+    """P1, P2, ... (periodic with its period), QP or C."""
+    short = {"periodic": "P", "quasi-periodic": "QP", "chaotic": "C"}[r.regime]
+    return short + ("" if r.period is None else str(r.period))
+
+
 def _onset_cell(w, target: float, tol: float, start: float = 0.8) -> tuple[str, bool, float | None]:
     """(text, agrees?, ω or None) of one onset: 'at the scan start' and none are no onset."""
     if w is None:
@@ -855,9 +867,7 @@ def _claim_rows(c: Claims, variances) -> list[tuple[str, str, tuple[str, bool], 
 
     def regime_cells(w):
         r = c.regimes[w]
-        per = "" if r.period is None else f" {r.period}"
-        short = {"periodic": "P", "quasi-periodic": "QP", "chaotic": "C"}[r.regime]
-        return f"{short}{per}, λ = {r.lyapunov:+.4f}", r, f"D = {r.dispersion:.2g}"
+        return f"{_regime_short(r)}, λ = {r.lyapunov:+.4f}", r, f"D = {r.dispersion:.2g}"
 
     for w, claim, says, want, scattered in (
         (0.464, "P1 at 0.464", "single-period", "P1", False),
@@ -875,7 +885,7 @@ def _claim_rows(c: Claims, variances) -> list[tuple[str, str, tuple[str, bool], 
     near = [(a, b) for a, b in c.jump if b >= 0.50 - 1e-9 and a <= 0.54 + 1e-9]
     lt, r, dt = regime_cells(0.522)
     ok = bool(near) and r.regime == "periodic" and r.period == 1
-    rows.append(("jump at 0.522 (then P1)", "single-period, after a jump",
+    rows.insert(2, ("jump at 0.522 (then P1)", "single-period, after a jump",
                  (f"up ≠ down at {_windows_text(near) or 'no ω in 0.50–0.54'}; {lt}", ok),
                  (dt, r.dispersion <= thr)))
     # The onsets, scanned from 0.8.
