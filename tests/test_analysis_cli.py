@@ -17,7 +17,8 @@ def test_classify_json_schema(capsys):
     out = capsys.readouterr().out
     assert out.count("\n") == 1
     d = json.loads(out)
-    assert set(d) == {"regime", "period", "lyapunov", "dispersion"}
+    assert set(d) == {"regime", "period", "lyapunov", "dispersion", "model", "model_overrides"}
+    assert d["model"] == "default" and d["model_overrides"] == {}
     assert d["regime"] in ("periodic", "quasi-periodic", "chaotic")
     assert d["period"] is None or (isinstance(d["period"], int) and d["period"] >= 1)
     assert isinstance(d["lyapunov"], float) and isinstance(d["dispersion"], float)

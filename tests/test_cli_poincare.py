@@ -11,7 +11,8 @@ from gear_env.cli import main
 def test_poincare_json_schema_and_values(capsys):
     assert main(["poincare", "--omega", "0.85", "--transient", "20", "--periods", "5", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert set(out) == {"omega", "mu", "variance", "points"}
+    assert set(out) == {"omega", "mu", "variance", "model", "model_overrides", "points"}
+    assert out["model"] == "default" and out["model_overrides"] == {}
     assert out["omega"] == 0.85 and out["mu"] == 0.01 and out["variance"] == 0.0
     pts = np.array(out["points"])
     assert pts.shape == (5, 14)

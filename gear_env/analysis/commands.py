@@ -150,7 +150,8 @@ def register(subparsers) -> None:
     p.add_argument("--transient", type=int, default=1000, help="transient mesh periods (default 1000)")
     p.add_argument("--periods", type=int, default=2000, help="averaging mesh periods (default 2000)")
     p.add_argument("--json", action="store_true",
-                   help='print {"regime", "period", "lyapunov", "dispersion"} as one JSON object')
+                   help='print {"regime", "period", "lyapunov", "dispersion", "model", '
+                   '"model_overrides"} as one JSON object')
     p.set_defaults(func=_classify)
 
     p = subparsers.add_parser(
