@@ -17,7 +17,7 @@ from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env.analysis.indicators import DEFAULT_FLOOR, DEFAULT_MAX_PERIOD
 from gear_env.noise import NOISE_MODELS, check_noise
-from gear_env.params import STIFFNESS_MODES, ModelParams
+from gear_env.params import MODEL_NAMES, PRESETS, STIFFNESS_MODES, ModelParams
 
 CONTROL_MODES = ("frequency", "damping", "both")
 SCENARIOS = ("constant", "run-up", "profile")
@@ -219,6 +219,7 @@ class EnvConfig:
     sensor_noise: float = 0.0
     rate_limit: float | None = None
     observe_plant: bool = False
+    model: str = "default"  # gear_env.params.MODEL_NAMES: the named model of params()
 
     @classmethod
     def build(cls, **kw: Any) -> EnvConfig:
@@ -266,12 +267,15 @@ class EnvConfig:
         if observe_plant and not kw.get("plant"):
             raise ValueError("`observe_plant` needs a plant= to draw and show, got "
                              f"plant={kw.get('plant')!r}.")
+        model = v.choice("model", kw.get("model", "default"), MODEL_NAMES)
+        stiffness = kw.get("stiffness")  # None: the named model's
+        stiffness = PRESETS[model]["stiffness"] if stiffness is None else stiffness
         cfg = cls(
             control=control,
             omega0=omega0,
             variance=_variances(kw["variance"]),
             mu=v.in_range("mu", kw["mu"], 0.0, MU_MAX),
-            stiffness=v.choice("stiffness", kw["stiffness"], STIFFNESS_MODES),
+            stiffness=v.choice("stiffness", stiffness, STIFFNESS_MODES),
             max_detuning=max_detuning,
             max_damping=v.in_range("max_damping", kw["max_damping"], 0.0, MAX_DAMPING_MAX),
             periods_per_step=p,
@@ -291,6 +295,7 @@ class EnvConfig:
             sensor_noise=v.nonnegative("sensor_noise", kw.get("sensor_noise", 0.0)),
             rate_limit=rate_limit,
             observe_plant=bool(observe_plant),
+            model=model,
         )
         return cfg
 
@@ -349,8 +354,8 @@ class EnvConfig:
         return max(self.history, self.dispersion_window)
 
     def params(self) -> ModelParams:
-        """The model of this env: MODEL.md defaults with ``mu`` and ``stiffness`` set."""
-        return ModelParams(mu=self.mu, stiffness=self.stiffness)
+        """The model of this env: the named ``model`` with ``mu`` and ``stiffness`` set."""
+        return ModelParams.preset(self.model, mu=self.mu, stiffness=self.stiffness)
 
     def neutral_action(self) -> np.ndarray:
         """The action meaning "no control": no detuning (0) and no added damping (-1)."""

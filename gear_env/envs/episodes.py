@@ -88,7 +88,7 @@ def chaotic_windows_cached(
     Raises:
         ValueError: If the analysis finds no such window for these parameters.
     """
-    key = (params, float(variance), int(steps_per_period))
+    key = (params, params.model, float(variance), int(steps_per_period))
     if key not in _WINDOW_CACHE:
         from gear_env.analysis.regime import chaotic_windows  # heavy: a Lyapunov sweep
 

@@ -90,7 +90,7 @@ class HelicalGearVectorEnv(CoreAccess, VectorEnv):
         omega0: float | tuple[float, float] | str = 1.2,
         variance: float | list[float] = 0.00522,
         mu: float = 0.01,
-        stiffness: str = "constant",
+        stiffness: str | None = None,
         max_detuning: float = 0.05,
         max_damping: float = 0.05,
         periods_per_step: int = 1,
@@ -110,6 +110,7 @@ class HelicalGearVectorEnv(CoreAccess, VectorEnv):
         sensor_noise: float = 0.0,
         rate_limit: float | None = None,
         observe_plant: bool = False,
+        model: str = "default",
         reward: str = "dispersion",
         lyapunov_weight: float = 1.0,
         max_episode_steps: int | None = 256,
@@ -131,6 +132,7 @@ class HelicalGearVectorEnv(CoreAccess, VectorEnv):
             profile=profile, plant=plant,
             observe=observe, sensor_noise=sensor_noise, rate_limit=rate_limit,
             observe_plant=observe_plant,
+            model=model,
         )
         n = v.integer_at_least("num_envs", num_envs, 1)
         if max_episode_steps is not None:
