@@ -144,7 +144,10 @@ class _Constant(Controller):
 
 
 class BestConstant(Controller):
-    """The best constant action of a grid on the train split (reads: nothing; tuned on train).
+    """The best constant action of a grid, chosen on the train split.
+
+    Reads: nothing at run time (``reads = "observation"``: it acts like an agent, and its
+    choice comes from closed-loop scores on the train split, never from the test split).
 
     Args:
         info: The env.

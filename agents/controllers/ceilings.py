@@ -60,7 +60,9 @@ def clear_lqr_cache() -> None:
 
 
 class SaturatedOGY(OGY):
-    """OGY with kicks beyond the band clipped to it (privileged: model + true 14-state).
+    """OGY with kicks beyond the band clipped to it.
+
+    Reads: the model and the env's true 14-state (privileged, ``reads = "model+true state"``).
 
     Inside the neighbourhood radius the OGY kick K_i δx is applied even when it exceeds
     the band, clipped to ±1 (``OGY(saturate=True)``): at small authority the classic law
@@ -77,7 +79,9 @@ class SaturatedOGY(OGY):
 
 
 class LQR(OGY):
-    """Periodic LQR on the 14-state at the nominal model's UPO (privileged: model + true state).
+    """Periodic LQR on the 14-state at the nominal model's UPO.
+
+    Reads: the model and the env's true 14-state (privileged, ``reads = "model+true state"``).
 
     ``OGY(law="lqr")``: around the lowest-period unstable orbit of the env's nominal
     model (:func:`agents.controllers.ogy_design`), the action is a = clip(K_i δx) with
@@ -111,7 +115,10 @@ def _plant_reader(env):
 
 
 class PlantOracle(LQR):
-    """Periodic LQR designed on each episode's true plant (privileged: model + true state + true plant).
+    """Periodic LQR designed on each episode's true plant.
+
+    Reads: the model, the env's true 14-state and the episode's true drawn plant and ω0
+    (privileged, ``reads = "model+true state+true plant"``).
 
     Like ``lqr``, but the orbit and the gains are those of the episode's own model
     (``env.unwrapped.episode_params``: the ``plant=`` draws of μ, the damping scale,

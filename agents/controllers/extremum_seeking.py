@@ -105,7 +105,9 @@ class ExtremumSeeker:
 
 
 class ExtremumSeeking(Controller):
-    """Extremum seeking of the detuning on the observed dispersion (reads: observation only).
+    """Extremum seeking of the detuning on the observed dispersion.
+
+    Reads: the observation only (``reads = "observation"``).
 
     Args:
         info: The env.

@@ -329,7 +329,9 @@ class _Orbit:
 
 
 class OGYDelay(Controller):
-    """Data-driven OGY on delay coordinates of the observed x13 (reads: observation only).
+    """Data-driven OGY on delay coordinates of the observed x13.
+
+    Reads: the observation only (``reads = "observation"``); identified on the train split.
 
     See the module docstring for the method. The design is made once per (train
     configuration, options) and cached for the process. Besides the observation's K x13
