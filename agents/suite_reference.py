@@ -99,7 +99,7 @@ def references(data: dict[str, Any]) -> dict[str, Any]:
     """Per split: no-control's regular fraction and the best classical controller's."""
     out = {}
     for sid, ctl in data["splits"].items():
-        if "no-control" not in ctl:
+        if "no-control" not in ctl or sid.endswith("-v1"):
             continue
         best = max(ctl, key=lambda c: (ctl[c]["regular_fraction"], c == "no-control"))
         out[sid] = {
@@ -135,12 +135,14 @@ def run(episodes: int, out: Path, resume: bool, only: list[str] | None) -> dict[
 
     from gear_env import suite
 
-    data: dict[str, Any] = {"version": suite.VERSION, "episodes": episodes, "splits": {}}
-    if resume and out.exists():
+    data: dict[str, Any] = {"version": 0, "episodes": episodes, "splits": {}}
+    if out.exists():
         old = json.loads(out.read_text())
-        if old.get("episodes") == episodes and old.get("version") == suite.VERSION:
+        if "v1" in old:
+            data["v1"] = old["v1"]  # the v1 block (python -m agents.feasibility) is kept
+        if resume and old.get("episodes") == episodes and old.get("version") == 0:
             data = old
-    pairs = [(s, n, o) for s in suite.SPLITS if only is None or s.id in only
+    pairs = [(s, n, o) for s in suite.SPLITS_V0 if only is None or s.id in only
              for n, o in controllers_of(s).items()
              if n not in data["splits"].get(s.id, {})]
     for split, name, options in tqdm(pairs, desc="suite reference"):
@@ -150,6 +152,110 @@ def run(episodes: int, out: Path, resume: bool, only: list[str] | None) -> dict[
     if not pairs:
         _write(out, data)
     return data
+
+
+# ----------------------------------------------------------------------------------
+# suite v1: the references come from the feasibility map's cells (20 episodes)
+# ----------------------------------------------------------------------------------
+
+
+def v1_cell(split) -> str:
+    """The ``agents.feasibility`` cell that measured a v1 test split.
+
+    Raises:
+        ValueError: If the split's registered keywords are not those of a map cell (the
+            reference would then not be the split's).
+    """
+    from agents import feasibility as fz
+
+    kw = split.kwargs
+    authority = kw.get("max_damping") if kw.get("control") == "damping" else kw["max_detuning"]
+    key = fz.cell_key(split.model, split.task, float(authority), float(kw["variance"]))
+    if fz.env_kwargs(split.task, float(authority), float(kw["variance"])) != dict(kw):
+        raise ValueError(f"`split` {split.id} has keywords {kw!r}, which are not those of "
+                         f"the feasibility cell {key!r}.")
+    return key
+
+
+def v1_block(feasibility: dict[str, Any]) -> dict[str, Any]:
+    """The ``"v1"`` block of the reference JSON from the feasibility map's JSON.
+
+    Per v1 test split: every controller's record of its cell, and the references
+    ``no_control``, ``random``, ``best_constant`` (its regular fraction and action),
+    ``ceiling`` (``Split.ceiling``) and ``ceiling_regular_fraction``, and whether the
+    split meets issue 20's rules (``feasible``).
+
+    Raises:
+        ValueError: If a v1 test split's cell is missing or incomplete.
+    """
+    from agents import feasibility as fz
+    from gear_env import suite
+
+    out: dict[str, Any] = {"version": 1, "episodes": feasibility["episodes"],
+                           "seed": feasibility["seed"], "splits": {}, "references": {}}
+    for s in suite.SPLITS_V1:
+        if s.split == "train":
+            continue
+        key = v1_cell(s)
+        cell = feasibility["cells"].get(key)
+        status = fz.verdict(cell or {}, s.task)[0]
+        if cell is None or status == "incomplete":
+            raise ValueError(f"`feasibility` has no complete cell {key!r} for {s.id}; run "
+                             f"python -m agents.feasibility --cell '{key}'.")
+        consts = [(c["regular_fraction"], n) for n, c in cell.items()
+                  if n.startswith("constant:") and isinstance(c, dict)]
+        best_c, best_n = max(consts) if consts else (None, None)
+        out["splits"][s.id] = {"cell": key, **cell}
+        out["references"][s.id] = {
+            "no_control": cell["no-control"]["regular_fraction"],
+            "random": (cell.get("random") or {}).get("regular_fraction")
+            if isinstance(cell.get("random"), dict) else None,
+            "best_constant": best_c,
+            "best_constant_action": None if best_n is None else float(best_n.split(":")[1]),
+            "ceiling": s.ceiling,
+            "ceiling_regular_fraction": cell[s.ceiling]["regular_fraction"],
+            "feasible": status == "feasible",
+        }
+    return out
+
+
+def write_v1(feasibility_path: Path, out: Path) -> dict[str, Any]:
+    """Put the v1 block into ``out`` (the v0 entries are left as they are)."""
+    from gear_env.parallel import atomic_write_bytes
+
+    block = v1_block(json.loads(Path(feasibility_path).read_text()))
+    data = json.loads(out.read_text()) if out.exists() else {"version": 0, "splits": {}}
+    data["v1"] = block
+    atomic_write_bytes(out, (json.dumps(data, indent=1, allow_nan=False) + "\n").encode())
+    return block
+
+
+def markdown_v1(data: dict[str, Any]) -> str:
+    """The README's v1 suite table from the reference JSON's ``"v1"`` block."""
+    from gear_env import suite
+
+    block = data.get("v1") or {"references": {}, "episodes": "?"}
+    lines = ["| id | model | varies | split | generalisation | no-control | random "
+             "| best constant (a) | ceiling |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s in suite.SPLITS_V1:
+        r = block["references"].get(s.id)
+        varies = s.varies.replace("|", "\\|")
+        if r is None:
+            cells = ("—", "—", "—", f"{s.ceiling} —")
+        else:
+            rnd = "—" if r["random"] is None else f"{r['random']:.2f}"
+            bc = "—" if r["best_constant"] is None else (
+                f"{r['best_constant']:.2f} ({r['best_constant_action']:g})")
+            cells = (f"{r['no_control']:.2f}", rnd, bc,
+                     f"{r['ceiling']} {r['ceiling_regular_fraction']:.2f}")
+        lines.append(f"| `{s.id}` | {s.model} | {varies} | {s.split} | "
+                     f"{s.generalisation or '—'} | " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append(f"Closed-loop regular fraction (λ < 0) over {block['episodes']} episodes from "
+                 "each test split's eval seed (`python -m agents.feasibility`); train splits "
+                 "are not measured (—).")
+    return "\n".join(lines)
 
 
 LEARNED = ("ppo", "sac", "td3", "a2c")
@@ -185,7 +291,7 @@ def markdown(data: dict[str, Any], results: dict[str, Any] | None = None) -> str
         "| id | varies | split | no-control | random | best classical | best trained |",
         "|---|---|---|---|---|---|---|",
     ]
-    for s in suite.SPLITS:
+    for s in suite.SPLITS_V0:
         r = refs.get(s.id)
         if r is None:
             cells = ("—", "—", "—")
@@ -217,7 +323,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="keep the pairs already in --out")
     p.add_argument("--splits", default=None, help="comma-separated suite ids (default all)")
     p.add_argument("--markdown", action="store_true",
-                   help="print the README suite table from --out and exit")
+                   help="print the README suite tables (v0, then v1) from --out and exit")
+    p.add_argument("--v1-from", type=Path, default=None, metavar="FEASIBILITY.json",
+                   help="write the v1 block of --out from agents.feasibility's JSON and exit")
     p.add_argument("--results", type=Path, default=None,
                    help="with --markdown: a benchmark results.json for the best-trained column")
     return p
@@ -229,7 +337,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.markdown:
             results = json.loads(args.results.read_text()) if args.results else None
-            print(markdown(json.loads(Path(args.out).read_text()), results))
+            data = json.loads(Path(args.out).read_text())
+            print(markdown(data, results))
+            print()
+            print(markdown_v1(data))
+            return 0
+        if args.v1_from:
+            write_v1(args.v1_from, Path(args.out))
             return 0
         from gear_env import _validate as v
         from gear_env import suite

@@ -38,6 +38,7 @@ now dwells in the core of the window, 1.535 → 1.575; the Damping budget (first
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from dataclasses import dataclass, field
@@ -46,8 +47,9 @@ from typing import Any
 #: First episode seed of every evaluation on a test split (held out from training,
 #: which uses seeds from 0 and ``agents.evaluate``'s default 1_000_000 for train splits).
 TEST_SEED = 2_000_000
-#: Version of the suite; bumped whenever a registered default changes.
-VERSION = 0
+#: Version of the suite: the newest tier's ``-vN``. A changed registered default is a
+#: new version; older ids stay registered and unchanged (Gymnasium's convention).
+VERSION = 1
 #: Steps per episode of every suite task (the ``TimeLimit`` of ``gym.make``).
 EPISODE_STEPS = 256
 ENTRY_POINT = "gear_env.envs.helical_gear:HelicalGearEnv"
@@ -99,6 +101,16 @@ class Split:
         varies: What varies between episodes (and what the test holds out).
         kwargs: The registered env keywords: the task itself.
         eval_seed: First seed of evaluation episodes on this split.
+        version: The suite version of the id (its ``-vN``).
+        tier: "large-authority" (v0: a saturated constant solves it) or
+            "small-authority" (v1: no constant does, a privileged feedback does).
+        ceiling: The controller whose measured regular fraction is this split's
+            normalised score of 1: for v1 the privileged ceiling's ``agents.evaluate
+            --agent`` name, for v0 the best classical controller of the reference JSON.
+        model: The gear model the split runs on ("default": MODEL.md's).
+        generalisation: For a test split, "interpolation" (the train split's
+            distribution on held-out seeds) or "extrapolation" (outside the train
+            split's range); "" for a train split.
     """
 
     id: str
@@ -108,22 +120,34 @@ class Split:
     varies: str
     kwargs: dict[str, Any] = field(default_factory=dict)
     eval_seed: int = TEST_SEED
+    version: int = 0
+    tier: str = "large-authority"
+    ceiling: str | None = None
+    model: str = "default"
+    generalisation: str = ""
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON record of ``gear-env suite --json``."""
-        return {"id": self.id, "task": self.task, "split": self.split, "description": self.description}
+        ceiling = self.ceiling
+        if ceiling is None:  # v0: the best classical controller of the reference JSON
+            ref = references()["references"].get(self.id)
+            ceiling = None if ref is None else ref["best"]
+        return {"id": self.id, "task": self.task, "split": self.split,
+                "description": self.description, "version": self.version, "tier": self.tier,
+                "ceiling": ceiling, "model": self.model,
+                "generalisation": self.generalisation}
 
 
-def _id(task: str, split: str) -> str:
+def _id(task: str, split: str, version: int = 0) -> str:
     name = {"train": "train", "test": "test", "test-extrapolated": "extrap"}[split]
-    return f"gear_env/{task}-{name}-v{VERSION}"
+    return f"gear_env/{task}-{name}-v{version}"
 
 
 def _split(task, split, description, varies, eval_seed=TEST_SEED, **kwargs) -> Split:
     return Split(_id(task, split), task, split, description, varies, kwargs, eval_seed)
 
 
-SPLITS: tuple[Split, ...] = (
+SPLITS_V0: tuple[Split, ...] = (
     _split(
         "Fixed", "train", "Keep the gear periodic at the fixed chaotic point ω0 = 1.2 (today's v0 task).",
         "Δω noise only", eval_seed=1_000_000, omega0=1.2, variance=_NOISE,
@@ -189,7 +213,73 @@ SPLITS: tuple[Split, ...] = (
     ),
 )
 
-TASKS: tuple[str, ...] = tuple(dict.fromkeys(s.task for s in SPLITS))
+# v0 test splits: what they hold out of their train split (metadata; the envs are unchanged).
+_V0_GENERALISATION = {"Fixed": "interpolation"}
+SPLITS_V0 = tuple(
+    dataclasses.replace(s, generalisation="" if s.split == "train"
+                        else _V0_GENERALISATION.get(s.task, "extrapolation"))
+    for s in SPLITS_V0
+)
+
+# ----------------------------------------------------------------------------------
+# v1: the small-authority tier (issue 20), chosen from agents.feasibility's map
+# ----------------------------------------------------------------------------------
+
+#: v1's authority: a 1 % detuning band, Ω = ω0 (1 ± 0.01).
+V1_MAX_DETUNING = 0.01
+#: v1's noise: a tenth of the paper's lowest variance level (5.22e-4).
+V1_NOISE = 5.22e-5
+#: The privileged ceiling of v1 (``agents.evaluate --agent`` name): periodic LQR on the
+#: 14-state of the orbit at the episode's ω0; on Plant the per-episode ``oracle``.
+V1_CEILING = "lqr"
+V1_PLANT_CEILING = "oracle"
+# In the default model at V1_NOISE the chaotic window around ω0 = 1.2 is ~1.19-1.23 and a
+# 1 % constant leaves it at its edges; Windows trains in its lower core and is tested on
+# the next, never-trained stretch of the same window (no second window is chaotic there).
+_V1_TRAIN_WINDOW = (1.195, 1.205)
+_V1_EXTRAPOLATED = (1.205, 1.215)
+
+
+def _v1(task, split, description, varies, *, ceiling=V1_CEILING, generalisation="",
+        eval_seed=TEST_SEED, **kwargs) -> Split:
+    kw = {"max_detuning": V1_MAX_DETUNING, "variance": V1_NOISE, **kwargs}
+    return Split(_id(task, split, 1), task, split, description, varies, kw, eval_seed,
+                 version=1, tier="small-authority", ceiling=ceiling,
+                 generalisation="" if split == "train" else generalisation)
+
+
+SPLITS_V1: tuple[Split, ...] = (
+    _v1("Fixed", "train", "Keep the gear periodic at ω0 = 1.2 with a 1 % detuning band and "
+        "small noise.", "Δω noise only (variance 5.22e-5)", eval_seed=1_000_000, omega0=1.2),
+    _v1("Fixed", "test", "The same task on held-out episode seeds.",
+        "Δω noise only; held-out seeds", generalisation="interpolation", omega0=1.2),
+    _v1("Windows", "train", "Regularise any ω0 of 1.195–1.205 with a 1 % band.",
+        "ω0 ~ U(1.195, 1.205)", eval_seed=1_000_000, omega0=_V1_TRAIN_WINDOW),
+    _v1("Windows", "test-extrapolated", "Regularise ω0 beyond the trained range, 1.205–1.215.",
+        "ω0 ~ U(1.205, 1.215), extrapolated", generalisation="extrapolation",
+        omega0=_V1_EXTRAPOLATED),
+    _v1("Plant", "train", "Regularise a gear whose friction, damping, TE amplitude and "
+        "stiffness are unknown, with a 1 % band.",
+        "μ ∈ [0, 0.3], ξ × [0.85, 1.05], f_at ∈ [0.2, 0.23], stiffness mode, hidden; ω0 = 1.2",
+        ceiling=V1_PLANT_CEILING, eval_seed=1_000_000, omega0=1.2, plant=_PLANT_TRAIN),
+    _v1("Plant", "test", "The unknown plant drawn from held-out parameter ranges.",
+        "μ ∈ [0.3, 0.5], ξ × [0.8, 0.85], f_at ∈ [0.23, 0.25], hidden; ω0 = 1.2",
+        ceiling=V1_PLANT_CEILING, generalisation="extrapolation", omega0=1.2,
+        plant=_PLANT_TEST),
+    _v1("Sensing", "train", "Control from a noisy transmission-error sensor through a "
+        "rate-limited 1 % actuator.",
+        "observe x13 only, sensor noise σ = 0.02, |Δa| ≤ 0.1 per step; ω0 = 1.2",
+        eval_seed=1_000_000, omega0=1.2, observe="x13", sensor_noise=0.02, rate_limit=0.1),
+    _v1("Sensing", "test", "The same sensing and actuation with twice the sensor noise.",
+        "sensor noise σ = 0.04, extrapolated", generalisation="extrapolation", omega0=1.2,
+        observe="x13", sensor_noise=0.04, rate_limit=0.1),
+)
+
+#: Every registered split: the v0 tier, then v1.
+SPLITS: tuple[Split, ...] = SPLITS_V0 + SPLITS_V1
+#: The tasks of v0 (``agents.benchmark``'s) and of v1.
+TASKS: tuple[str, ...] = tuple(dict.fromkeys(s.task for s in SPLITS_V0))
+TASKS_V1: tuple[str, ...] = tuple(dict.fromkeys(s.task for s in SPLITS_V1))
 
 
 def get(env_id: str) -> Split:
@@ -205,15 +295,17 @@ def get(env_id: str) -> Split:
     raise ValueError(f"`env_id` must be a suite id ({ids}), got {env_id!r}.")
 
 
-def splits_of(task: str) -> tuple[Split, ...]:
-    """The splits of one task, train first.
+def splits_of(task: str, version: int = 0) -> tuple[Split, ...]:
+    """The splits of one task of suite ``version`` (default 0, the benchmark's), train first.
 
     Raises:
-        ValueError: If ``task`` is not a suite task.
+        ValueError: If ``task`` is not a task of that version.
     """
-    found = tuple(s for s in SPLITS if s.task == task)
+    found = tuple(s for s in SPLITS if s.task == task and s.version == version)
     if not found:
-        raise ValueError(f"`task` must be one of {', '.join(TASKS)}, got {task!r}.")
+        tasks = {0: TASKS, 1: TASKS_V1}.get(version, ())
+        raise ValueError(f"`task` must be one of {', '.join(tasks)} (suite v{version}), "
+                         f"got {task!r}.")
     return found
 
 
@@ -239,7 +331,11 @@ def references() -> dict[str, Any]:
 def normalized_score(env_id: str, regular_fraction: float) -> float:
     """The suite's score of a closed-loop regular fraction on split ``env_id``.
 
-    ``score = (m − m_nc) / max(m_best − m_nc, 1 / episodes)``: 0 is no control's
+    Suite v1 (a ``-v1`` id): ``score = (m − m_nc) / max(m_ceiling − m_nc, 1 / 20)``, 0 is
+    no control and 1 the split's privileged ceiling (``Split.ceiling``), both measured
+    over 20 episodes by ``python -m agents.feasibility`` (``references()["v1"]``).
+
+    Suite v0: ``score = (m − m_nc) / max(m_best − m_nc, 1 / episodes)``: 0 is no control's
     regular fraction on that split and 1 the best classical controller's (both from
     the reference JSON, measured over ``episodes`` = 10 episodes from the split's
     ``eval_seed``). The degenerate case: where the best classical controller beats no
@@ -254,15 +350,18 @@ def normalized_score(env_id: str, regular_fraction: float) -> float:
     """
     from gear_env import _validate as v
 
-    get(env_id)
+    split = get(env_id)
     m = v.in_range("regular_fraction", regular_fraction, 0.0, 1.0)
     data = references()
+    if split.version == 1:
+        data = data.get("v1", {"references": {}, "episodes": 20})
     ref = data["references"].get(env_id)
     if ref is None:
         raise ValueError(f"`env_id` {env_id!r} has no reference scores in {REFERENCE_FILE}; "
                          f"run python -m agents.suite_reference --resume.")
     base = float(ref["no_control"])
-    gap = max(float(ref["best_regular_fraction"]) - base, 1.0 / int(data["episodes"]))
+    top = ref["ceiling_regular_fraction"] if split.version == 1 else ref["best_regular_fraction"]
+    gap = max(float(top) - base, 1.0 / int(data["episodes"]))
     return (m - base) / gap
 
 
@@ -293,9 +392,11 @@ def _suite(args) -> int:
         sys.stdout.write(json.dumps([s.as_dict() for s in SPLITS], allow_nan=False) + "\n")
         return 0
     width = max(len(s.id) for s in SPLITS)
-    print(f"{'id':<{width}}  {'split':<17}  varies")
+    print(f"{'id':<{width}}  {'tier':<15}  {'split':<17}  {'ceiling':<15}  varies")
     for s in SPLITS:
-        print(f"{s.id:<{width}}  {s.split:<17}  {s.varies}")
+        d = s.as_dict()
+        print(f"{s.id:<{width}}  {s.tier:<15}  {s.split:<17}  {d['ceiling'] or '—':<15}  "
+              f"{s.varies}")
     return 0
 
 
@@ -310,5 +411,6 @@ def register(subparsers) -> None:
         ),
     )
     p.add_argument("--json", action="store_true",
-                   help='print a JSON list of {"id", "task", "split", "description"}')
+                   help='print a JSON list of {"id", "task", "split", "description", "version", '
+                        '"tier", "ceiling", "model", "generalisation"}')
     p.set_defaults(func=_suite)

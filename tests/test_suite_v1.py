@@ -1,0 +1,116 @@
+"""Suite v1 (issue 20): the small-authority tier, its references and the feasibility map."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from agents import feasibility as fz
+from agents import suite_reference as sr
+from gear_env import suite
+
+FEASIBILITY = Path(__file__).resolve().parents[1] / "docs" / "results" / "feasibility.json"
+
+
+def test_v1_ids_are_versioned_labelled_and_v0_is_kept():
+    assert suite.VERSION == 1
+    v0 = [s for s in suite.SPLITS if s.version == 0]
+    assert tuple(v0) == suite.SPLITS_V0 and all(s.id.endswith("-v0") for s in v0)
+    for s in suite.SPLITS_V1:
+        assert s.id.endswith("-v1") and s.tier == "small-authority" and s.ceiling
+        assert s.kwargs["max_detuning"] == suite.V1_MAX_DETUNING
+        assert s.kwargs["variance"] == suite.V1_NOISE
+        assert (s.generalisation in ("interpolation", "extrapolation")) == (s.split != "train")
+        assert s.task in suite.TASKS_V1
+    assert {s.task for s in suite.splits_of("Fixed", version=1)} == {"Fixed"}
+    with pytest.raises(ValueError, match="suite v1"):
+        suite.splits_of("RunUp", version=1)
+
+
+def test_suite_json_gives_version_tier_and_ceiling(capsys):
+    from gear_env.cli import main
+
+    assert main(["suite", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["id"] for r in rows] == [s.id for s in suite.SPLITS]
+    for r, s in zip(rows, suite.SPLITS, strict=True):
+        assert r["version"] == s.version and r["tier"] == s.tier
+        assert r["ceiling"] == (s.ceiling or suite.references()["references"][s.id]["best"])
+
+
+def test_every_v1_test_split_is_a_measured_cell_and_meets_both_rules():
+    data = json.loads(FEASIBILITY.read_text())
+    assert data["episodes"] == 20
+    for s in suite.SPLITS_V1:
+        if s.split == "train":
+            continue
+        cell = data["cells"][sr.v1_cell(s)]
+        open_ = [cell[n]["regular_fraction"] for n in fz.controllers_of(s.task)[1]]
+        assert max(open_) <= fz.MAX_OPEN, s.id
+        assert cell[s.ceiling]["regular_fraction"] >= fz.MIN_CEILING, s.id
+
+
+def test_shipped_v1_references_are_the_feasibility_map_and_v0_is_untouched():
+    shipped = suite.references()
+    assert shipped["v1"] == sr.v1_block(json.loads(FEASIBILITY.read_text()))
+    assert all(sid.endswith("-v0") for sid in shipped["splits"])
+    for sid, r in shipped["v1"]["references"].items():
+        assert r["feasible"] and r["ceiling"] == suite.get(sid).ceiling
+        assert suite.normalized_score(sid, r["no_control"]) == 0.0
+        assert suite.normalized_score(sid, r["ceiling_regular_fraction"]) == pytest.approx(1.0)
+
+
+def test_a_split_whose_keywords_are_not_a_cell_is_refused():
+    import dataclasses
+
+    s = suite.get("gear_env/Fixed-test-v1")
+    other = dataclasses.replace(s, kwargs={**s.kwargs, "omega0": 1.21})
+    with pytest.raises(ValueError, match="not those of the feasibility cell"):
+        sr.v1_cell(other)
+
+
+def test_verdict_and_pruning_rules():
+    ok = {"regular_fraction": 0.0}
+    cell = {"no-control": ok, "lqr": {"regular_fraction": 0.9},
+            "ogy-saturated": {"regular_fraction": 0.5}, "random": ok,
+            **{f"constant:{a:g}": ok for a in fz.CONSTANT_GRID}}
+    assert fz.verdict(cell, "Fixed")[0] == "feasible"
+    cell["constant:-1"] = {"regular_fraction": 0.35}
+    assert fz.verdict(cell, "Fixed")[:2] == ("open-wins", 0.35)
+    assert fz.verdict({"no-control": ok, "lqr": {"regular_fraction": 0.75},
+                       "ogy-saturated": ok}, "Fixed")[0] == "no-ceiling"
+    assert fz.verdict({"no-control": ok, "lqr": {"regular_fraction": 0.9}}, "Fixed")[0] == (
+        "incomplete")
+
+
+def test_feasibility_resumes_prunes_and_writes_atomically(tmp_path, monkeypatch):
+    calls = []
+
+    def fake(key, name, episodes):
+        calls.append(name)
+        frac = {"lqr": 1.0, "constant:-0.5": 0.5}.get(name, 0.0)
+        return {"regular_fraction": frac, "mean_lyapunov": 0.0, "mean_effort": 0.0,
+                "episodes": episodes, "seconds": 0.0}
+
+    monkeypatch.setattr(fz, "measure", fake)
+    out = tmp_path / "f.json"
+    key = fz.cell_key("default", "Fixed", 0.01, 5.22e-5)
+    fz.run_cell(out, key, 2)
+    cell = json.loads(out.read_text())["cells"][key]
+    assert calls[:3] == ["no-control", "lqr", "ogy-saturated"]
+    assert "constant:-0.5" in calls and cell["constant:-0.25"] == "pruned"  # decided
+    n = len(calls)
+    fz.run_cell(out, key, 2)
+    assert len(calls) == n  # nothing re-measured
+    fz.report(out)
+    assert "open-wins" in out.with_suffix(".md").read_text() and out.with_suffix(".png").is_file()
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["--cell", "nope"], "--cell"), (["--cell", "default|Nope|0.01|0"], "task"),
+    (["--cell", "default|Fixed|-1|0"], "authority"), (["--episodes", "0"], "--episodes"),
+])
+def test_feasibility_bad_input_is_one_sentence(argv, word, capsys, tmp_path):
+    assert fz.main([*argv, "--out", str(tmp_path / "x.json"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert word in err and len(err.strip().splitlines()) == 1
