@@ -11,10 +11,13 @@ with ``agents.evaluate``'s judge (``regular_fraction``: closed-loop λ < 0) over
 
 - observation-only: ``no-control``, ``random`` and every constant of
   :data:`CONSTANT_GRID` (a = 0 is no-control and is not repeated);
-- privileged (read the true 14-state, and the episode's true plant): ``lqr`` (periodic
-  LQR on the 14-state, ``OGY(law="lqr")``), ``ogy-saturated`` (``OGY(saturate=True)``)
-  and, for Plant, ``oracle`` (the periodic LQR designed per episode on that episode's
-  drawn plant).
+- privileged (``agents.ceilings``: read the true 14-state, and the episode's true
+  plant): ``lqr`` (periodic LQR on the 14-state), ``ogy-saturated`` and, for Plant,
+  ``oracle`` (the periodic LQR designed per episode on that episode's drawn plant).
+
+Each is built by ``agents.evaluate.parse_agent``, so ``python -m agents.evaluate --agent
+NAME --env gear_env/HelicalGear-v0 --env-kwargs ... --episodes 20 --seed 2000000``
+reproduces a number (a v1 test split's cell: ``--env`` its id).
 
 A cell is **feasible** when no-control, random and every constant are ≤
 :data:`MAX_OPEN` regular and the best privileged ceiling is ≥ :data:`MIN_CEILING`.
@@ -39,7 +42,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import json
 import math
 import os
@@ -121,63 +123,11 @@ def model_injected(model: str):
         cm.EnvConfig.params = old
 
 
-class Oracle:
-    """Periodic LQR designed per episode on that episode's drawn plant (privileged).
-
-    At reset it reads ``env.unwrapped.episode_params`` (the hidden ``plant=`` draw) and
-    builds ``OGY(law="lqr")`` on an :class:`~agents.controllers.EnvInfo` with those
-    parameters; it reads the true 14-state each step, as OGY does.
-    """
-
-    name = "oracle"
-
-    def __init__(self, env):
-        from agents.controllers import EnvInfo
-
-        self.env = env
-        self.info = EnvInfo.from_env(env)
-        self.inner = None
-
-    def reset(self, seed=None):
-        """Design on the episode's plant."""
-        from agents.controllers import OGY
-
-        params = self.env.unwrapped.episode_params
-        info = dataclasses.replace(self.info, params=params)
-        self.inner = OGY(info, env=self.env, law="lqr")
-        self.inner.reset(seed)
-
-    def for_twin(self, env):
-        """The same design reading the twin's state."""
-        twin = Oracle.__new__(Oracle)
-        twin.env, twin.info = env, self.info
-        twin.inner = self.inner.for_twin(env)
-        return twin
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        """The inner controller's action."""
-        return self.inner.predict(observation, state, episode_start, deterministic)
-
-    def describe(self):
-        """Settings for the results page."""
-        return {"name": self.name, "law": "lqr", "per_episode_plant": True}
-
-
 def make_agent(name: str, env):
-    """A controller of the map by name (``constant:A`` included)."""
-    from agents.controllers import OGY, EnvInfo, make_controller
+    """A controller of the map by its ``agents.evaluate --agent`` name (``constant:A`` too)."""
+    from agents.evaluate import parse_agent
 
-    info = EnvInfo.from_env(env)
-    if name.startswith("constant:"):
-        a = float(name.split(":", 1)[1])
-        return make_controller("constant", info, action=[a])
-    if name == "lqr":
-        return OGY(info, env=env, law="lqr")
-    if name == "ogy-saturated":
-        return OGY(info, env=env, saturate=True)
-    if name == "oracle":
-        return Oracle(env)
-    return make_controller(name, info)
+    return parse_agent(name, env)
 
 
 def measure(key: str, name: str, episodes: int) -> dict[str, Any]:
