@@ -10,7 +10,8 @@ with ``agents.evaluate``'s judge (``regular_fraction``: closed-loop λ < 0) over
 (``gear_env.suite.TEST_SEED``), reset from the env's own distribution:
 
 - observation-only: ``no-control``, ``random`` and every constant of
-  :data:`CONSTANT_GRID` (a = 0 is no-control and is not repeated);
+  :data:`CONSTANT_GRID` (a = 0 is no-control and is not repeated; for Damping, where
+  a = −1 is no damping, a = 0, i.e. Δξ = max/2, is added);
 - privileged (``agents.ceilings``: read the true 14-state, and the episode's true
   plant): ``lqr`` (periodic LQR on the 14-state), ``ogy-saturated`` and, for Plant,
   ``oracle`` (the periodic LQR designed per episode on that episode's drawn plant).
@@ -69,6 +70,19 @@ _PLANT_TEST = {
     "f_at": (0.23, 0.25),
     "stiffness": ("constant", "contact-length"),
 }
+_PLANT_NEAR_TEST = {
+    "mu": (0.05, 0.15),
+    "xi_scale": (0.9, 0.95),
+    "f_at": (0.2, 0.21),
+    "stiffness": ("constant", "contact-length"),
+}
+# Nearer still, and the constant stiffness only.
+_PLANT_NARROW_TEST = {
+    "mu": (0.02, 0.04),
+    "xi_scale": (0.95, 0.98),
+    "f_at": (0.2, 0.205),
+    "stiffness": ("constant",),
+}
 TASKS: dict[str, dict[str, Any]] = {
     "Fixed": {"omega0": 1.2},
     # In the default model at small noise the chaotic window is ~1.19-1.23 and its edges
@@ -76,10 +90,17 @@ TASKS: dict[str, dict[str, Any]] = {
     # train range 1.195-1.205 (extrapolation).
     "Windows": {"omega0": (1.205, 1.215)},
     "Plant": {"omega0": 1.2, "plant": _PLANT_TEST},
+    # Plant ranges nearer the nominal model (v0's test ranges leave the chaotic motion
+    # near the period-4 orbit 1.3-1.9 % of the time and, for some draws, no usable orbit).
+    "Plant-near": {"omega0": 1.2, "plant": _PLANT_NEAR_TEST},
+    "Plant-narrow": {"omega0": 1.2, "plant": _PLANT_NARROW_TEST},
     "Sensing": {"omega0": 1.2, "observe": "x13", "sensor_noise": 0.04, "rate_limit": 0.1},
+    # The rate limit is what the privileged feedback cannot live with: wider limits.
+    "Sensing-rate0.3": {"omega0": 1.2, "observe": "x13", "sensor_noise": 0.04, "rate_limit": 0.3},
+    "Sensing-rate1": {"omega0": 1.2, "observe": "x13", "sensor_noise": 0.04, "rate_limit": 1.0},
     "Damping": {"omega0": 1.2, "control": "damping"},
 }
-CEILINGS = {"Plant": ("oracle", "lqr")}
+CEILINGS = {t: ("oracle", "lqr") for t in ("Plant", "Plant-near", "Plant-narrow")}
 DEFAULT_CEILINGS = ("lqr", "ogy-saturated")
 
 
@@ -185,7 +206,10 @@ def store(path: Path, key: str, name: str, result: Any) -> None:
 
 def controllers_of(task: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """(ceilings, observation-only controllers) of a task's cell."""
-    open_ = ("no-control", "random", *(f"constant:{a:g}" for a in CONSTANT_GRID))
+    grid = CONSTANT_GRID
+    if task == "Damping":  # a = -1 is no damping (no-control's action); a = 0 is Δξ = max/2
+        grid = (*CONSTANT_GRID, 0.0)
+    open_ = ("no-control", "random", *(f"constant:{a:g}" for a in grid))
     return CEILINGS.get(task, DEFAULT_CEILINGS), open_
 
 
@@ -242,7 +266,9 @@ def plan_cells(plan: str) -> list[str]:
     order = (5.22e-5, 1e-4, 2e-4, 0.0, 5.22e-4)
     fixed = [cell_key("default", "Fixed", a, var) for a in (0.01, 0.005, 0.02) for var in order]
     # The cells of the other tasks at the Fixed point's feasible setting, and its neighbours.
-    tasks = [cell_key("default", t, 0.01, 5.22e-5) for t in ("Plant", "Sensing", "Windows")]
+    tasks = [cell_key("default", t, 0.01, 5.22e-5)
+             for t in ("Plant", "Sensing", "Plant-near", "Sensing-rate0.3", "Sensing-rate1",
+                       "Plant-narrow", "Windows")]
     tasks += [cell_key("default", "Damping", b, 5.22e-5) for b in DAMPING_BUDGETS]
     tasks += [cell_key("default", t, 0.01, 1e-4) for t in ("Plant", "Sensing", "Windows")]
     printed = [cell_key("printed", "Fixed", 0.01, var) for var in (5.22e-5, 1e-4, 2e-4, 5.22e-4)]

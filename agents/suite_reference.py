@@ -170,11 +170,13 @@ def v1_cell(split) -> str:
 
     kw = split.kwargs
     authority = kw.get("max_damping") if kw.get("control") == "damping" else kw["max_detuning"]
-    key = fz.cell_key(split.model, split.task, float(authority), float(kw["variance"]))
-    if fz.env_kwargs(split.task, float(authority), float(kw["variance"])) != dict(kw):
-        raise ValueError(f"`split` {split.id} has keywords {kw!r}, which are not those of "
-                         f"the feasibility cell {key!r}.")
-    return key
+    a, var = float(authority), float(kw["variance"])
+    # The map's task variants of this task ("Sensing", "Sensing-rate1", ...).
+    for task in fz.TASKS:
+        if task.split("-")[0] == split.task and fz.env_kwargs(task, a, var) == dict(kw):
+            return fz.cell_key(split.model, task, a, var)
+    raise ValueError(f"`split` {split.id} has keywords {kw!r}, which are not those of "
+                     f"any feasibility cell of task {split.task!r}.")
 
 
 def v1_block(feasibility: dict[str, Any]) -> dict[str, Any]:
@@ -198,7 +200,7 @@ def v1_block(feasibility: dict[str, Any]) -> dict[str, Any]:
             continue
         key = v1_cell(s)
         cell = feasibility["cells"].get(key)
-        status = fz.verdict(cell or {}, s.task)[0]
+        status = fz.verdict(cell or {}, fz.parse_key(key)[1])[0]
         if cell is None or status == "incomplete":
             raise ValueError(f"`feasibility` has no complete cell {key!r} for {s.id}; run "
                              f"python -m agents.feasibility --cell '{key}'.")

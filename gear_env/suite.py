@@ -1,5 +1,21 @@
 """The benchmark's task suite: registered, versioned train and test splits.
 
+Two tiers are registered side by side (Gymnasium's convention: a changed default is a
+new ``-vN``; older ids stay registered and unchanged; docs/SUITE.md has the history):
+
+- **v0, large authority** (``…-v0``, :data:`SPLITS_V0`): a ±5 % detuning band at the
+  paper's middle noise. A saturated constant detuning solves every v0 task but Plant
+  (issue 20), so v0 measures choosing the sign of the largest detuning; its score's 1
+  is the best classical controller.
+- **v1, small authority** (``…-v1``, :data:`SPLITS_V1`): a ±1 % band at a tenth of the
+  paper's lowest noise, where, on every v1 test split, no-control, random and every
+  constant of a grid over the action range are at most 0.3 regular and a privileged
+  feedback ceiling (``Split.ceiling``) at least 0.8 (20 episodes, measured by
+  ``python -m agents.feasibility``). Its score's 1 is that ceiling. Tasks that cannot
+  meet both rules at any measured setting are not in v1 (docs/SUITE.md says which).
+
+The rest of this docstring describes v0.
+
 Every split is its own Gymnasium id whose registered keyword defaults *are* the task,
 so ``gym.make(id)`` is all a client needs. The splits of one task share its ``task``
 name. A test split holds out what training never sees: operating points (ω0 windows,
@@ -233,16 +249,25 @@ V1_NOISE = 5.22e-5
 #: 14-state of the orbit at the episode's ω0; on Plant the per-episode ``oracle``.
 V1_CEILING = "lqr"
 V1_PLANT_CEILING = "oracle"
+#: v1's damping budget Δξ ≤ 0.005 (v0's); its ceiling is the one-sided saturated OGY
+#: (the one-sided periodic LQR measured 0/20 regular there).
+V1_DAMPING_BUDGET = 0.005
+V1_DAMPING_CEILING = "ogy-saturated"
 # In the default model at V1_NOISE the chaotic window around ω0 = 1.2 is ~1.19-1.23 and a
 # 1 % constant leaves it at its edges; Windows trains in its lower core and is tested on
 # the next, never-trained stretch of the same window (no second window is chaotic there).
 _V1_TRAIN_WINDOW = (1.195, 1.205)
 _V1_EXTRAPOLATED = (1.205, 1.215)
+# Sensing's rate limit |Δa| per step: v0's 0.1 leaves the privileged LQR 0/20 regular
+# (its kicks cannot be applied in one step); RATE_LIMIT_MEASURED
+_V1_RATE_LIMIT = 1.0
 
 
 def _v1(task, split, description, varies, *, ceiling=V1_CEILING, generalisation="",
         eval_seed=TEST_SEED, **kwargs) -> Split:
-    kw = {"max_detuning": V1_MAX_DETUNING, "variance": V1_NOISE, **kwargs}
+    band = ({"max_damping": V1_DAMPING_BUDGET} if kwargs.get("control") == "damping"
+            else {"max_detuning": V1_MAX_DETUNING})
+    kw = {**band, "variance": V1_NOISE, **kwargs}
     return Split(_id(task, split, 1), task, split, description, varies, kw, eval_seed,
                  version=1, tier="small-authority", ceiling=ceiling,
                  generalisation="" if split == "train" else generalisation)
@@ -268,11 +293,21 @@ SPLITS_V1: tuple[Split, ...] = (
         plant=_PLANT_TEST),
     _v1("Sensing", "train", "Control from a noisy transmission-error sensor through a "
         "rate-limited 1 % actuator.",
-        "observe x13 only, sensor noise σ = 0.02, |Δa| ≤ 0.1 per step; ω0 = 1.2",
-        eval_seed=1_000_000, omega0=1.2, observe="x13", sensor_noise=0.02, rate_limit=0.1),
+        f"observe x13 only, sensor noise σ = 0.02, |Δa| ≤ {_V1_RATE_LIMIT:g} per step; ω0 = 1.2",
+        eval_seed=1_000_000, omega0=1.2, observe="x13", sensor_noise=0.02,
+        rate_limit=_V1_RATE_LIMIT),
     _v1("Sensing", "test", "The same sensing and actuation with twice the sensor noise.",
         "sensor noise σ = 0.04, extrapolated", generalisation="extrapolation", omega0=1.2,
-        observe="x13", sensor_noise=0.04, rate_limit=0.1),
+        observe="x13", sensor_noise=0.04, rate_limit=_V1_RATE_LIMIT),
+)
+
+SPLITS_V1 += (
+    _v1("Damping", "train", "Regularise the gear at ω0 = 1.2 with a damping budget "
+        "Δξ ≤ 0.005 and small noise.", "Δω noise only (variance 5.22e-5)",
+        ceiling=V1_DAMPING_CEILING, eval_seed=1_000_000, omega0=1.2, control="damping"),
+    _v1("Damping", "test", "The damping budget on held-out episode seeds.",
+        "Δω noise only; held-out seeds", ceiling=V1_DAMPING_CEILING,
+        generalisation="interpolation", omega0=1.2, control="damping"),
 )
 
 #: Every registered split: the v0 tier, then v1.

@@ -18,7 +18,10 @@ def test_v1_ids_are_versioned_labelled_and_v0_is_kept():
     assert tuple(v0) == suite.SPLITS_V0 and all(s.id.endswith("-v0") for s in v0)
     for s in suite.SPLITS_V1:
         assert s.id.endswith("-v1") and s.tier == "small-authority" and s.ceiling
-        assert s.kwargs["max_detuning"] == suite.V1_MAX_DETUNING
+        if s.kwargs.get("control") == "damping":
+            assert s.kwargs["max_damping"] == suite.V1_DAMPING_BUDGET
+        else:
+            assert s.kwargs["max_detuning"] == suite.V1_MAX_DETUNING
         assert s.kwargs["variance"] == suite.V1_NOISE
         assert (s.generalisation in ("interpolation", "extrapolation")) == (s.split != "train")
         assert s.task in suite.TASKS_V1
@@ -44,8 +47,9 @@ def test_every_v1_test_split_is_a_measured_cell_and_meets_both_rules():
     for s in suite.SPLITS_V1:
         if s.split == "train":
             continue
-        cell = data["cells"][sr.v1_cell(s)]
-        open_ = [cell[n]["regular_fraction"] for n in fz.controllers_of(s.task)[1]]
+        key = sr.v1_cell(s)
+        cell = data["cells"][key]
+        open_ = [cell[n]["regular_fraction"] for n in fz.controllers_of(fz.parse_key(key)[1])[1]]
         assert max(open_) <= fz.MAX_OPEN, s.id
         assert cell[s.ceiling]["regular_fraction"] >= fz.MIN_CEILING, s.id
 
@@ -65,7 +69,7 @@ def test_a_split_whose_keywords_are_not_a_cell_is_refused():
 
     s = suite.get("gear_env/Fixed-test-v1")
     other = dataclasses.replace(s, kwargs={**s.kwargs, "omega0": 1.21})
-    with pytest.raises(ValueError, match="not those of the feasibility cell"):
+    with pytest.raises(ValueError, match="not those of any feasibility cell"):
         sr.v1_cell(other)
 
 
