@@ -156,7 +156,11 @@ class Split:
 
 def _id(task: str, split: str, version: int = 0) -> str:
     name = {"train": "train", "test": "test", "test-extrapolated": "extrap"}[split]
-    return f"gear_env/{task}-{name}-v{version}"
+    # v1 carries its tier in the name: under the same name Gymnasium would call every v0
+    # id "out of date" (a DeprecationWarning on each gym.make), but v0 is a tier kept
+    # beside v1, not one it replaces.
+    tier = "-small" if version == 1 else ""
+    return f"gear_env/{task}-{name}{tier}-v{version}"
 
 
 def _split(task, split, description, varies, eval_seed=TEST_SEED, **kwargs) -> Split:
@@ -246,9 +250,9 @@ V1_MAX_DETUNING = 0.01
 #: v1's noise: a tenth of the paper's lowest variance level (5.22e-4).
 V1_NOISE = 5.22e-5
 #: The privileged ceiling of v1 (``agents.evaluate --agent`` name): periodic LQR on the
-#: 14-state of the orbit at the episode's ω0; on Plant the per-episode ``oracle``.
+#: 14-state of the orbit at the episode's ω0. No Plant task in v1: its per-episode
+#: ``oracle`` measured at most 0.7 regular on every plant range tried (docs/SUITE.md).
 V1_CEILING = "lqr"
-V1_PLANT_CEILING = "oracle"
 #: v1's damping budget Δξ ≤ 0.005 (v0's); its ceiling is the one-sided saturated OGY
 #: (the one-sided periodic LQR measured 0/20 regular there).
 V1_DAMPING_BUDGET = 0.005
@@ -259,7 +263,7 @@ V1_DAMPING_CEILING = "ogy-saturated"
 _V1_TRAIN_WINDOW = (1.195, 1.205)
 _V1_EXTRAPOLATED = (1.205, 1.215)
 # Sensing's rate limit |Δa| per step: v0's 0.1 leaves the privileged LQR 0/20 regular
-# (its kicks cannot be applied in one step); RATE_LIMIT_MEASURED
+# (its kicks cannot be applied in one step), 0.3 too (0/20); 1.0 leaves it 20/20.
 _V1_RATE_LIMIT = 1.0
 
 
@@ -283,14 +287,6 @@ SPLITS_V1: tuple[Split, ...] = (
     _v1("Windows", "test-extrapolated", "Regularise ω0 beyond the trained range, 1.205–1.215.",
         "ω0 ~ U(1.205, 1.215), extrapolated", generalisation="extrapolation",
         omega0=_V1_EXTRAPOLATED),
-    _v1("Plant", "train", "Regularise a gear whose friction, damping, TE amplitude and "
-        "stiffness are unknown, with a 1 % band.",
-        "μ ∈ [0, 0.3], ξ × [0.85, 1.05], f_at ∈ [0.2, 0.23], stiffness mode, hidden; ω0 = 1.2",
-        ceiling=V1_PLANT_CEILING, eval_seed=1_000_000, omega0=1.2, plant=_PLANT_TRAIN),
-    _v1("Plant", "test", "The unknown plant drawn from held-out parameter ranges.",
-        "μ ∈ [0.3, 0.5], ξ × [0.8, 0.85], f_at ∈ [0.23, 0.25], hidden; ω0 = 1.2",
-        ceiling=V1_PLANT_CEILING, generalisation="extrapolation", omega0=1.2,
-        plant=_PLANT_TEST),
     _v1("Sensing", "train", "Control from a noisy transmission-error sensor through a "
         "rate-limited 1 % actuator.",
         f"observe x13 only, sensor noise σ = 0.02, |Δa| ≤ {_V1_RATE_LIMIT:g} per step; ω0 = 1.2",

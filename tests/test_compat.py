@@ -45,7 +45,7 @@ def test_fallback_sentence_is_documented_in_the_readme():
 
 
 def test_every_id_is_registered_and_makes_a_single_env_on_this_line():
-    assert len(IDS) == 14
+    assert len(IDS) == 14 + len(suite.SPLITS_V1)  # v0 and HelicalGear-v0: 14, as before
     for env_id in IDS:
         spec = gym.spec(env_id)
         # The native vector env is the vector entry point exactly where it can be built.

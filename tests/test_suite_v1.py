@@ -67,7 +67,7 @@ def test_shipped_v1_references_are_the_feasibility_map_and_v0_is_untouched():
 def test_a_split_whose_keywords_are_not_a_cell_is_refused():
     import dataclasses
 
-    s = suite.get("gear_env/Fixed-test-v1")
+    s = suite.get("gear_env/Fixed-test-small-v1")
     other = dataclasses.replace(s, kwargs={**s.kwargs, "omega0": 1.21})
     with pytest.raises(ValueError, match="not those of any feasibility cell"):
         sr.v1_cell(other)
