@@ -12,7 +12,7 @@ with ``agents.evaluate``'s judge (``regular_fraction``: closed-loop λ < 0) over
 - observation-only: ``no-control``, ``random`` and every constant of
   :data:`CONSTANT_GRID` (a = 0 is no-control and is not repeated; for Damping, where
   a = −1 is no damping, a = 0, i.e. Δξ = max/2, is added);
-- privileged (``agents.ceilings``: read the true 14-state, and the episode's true
+- privileged (``agents.controllers.ceilings``: read the true 14-state, and the episode's true
   plant): ``lqr`` (periodic LQR on the 14-state), ``ogy-saturated`` and, for Plant,
   ``oracle`` (the periodic LQR designed per episode on that episode's drawn plant).
 
@@ -34,9 +34,8 @@ lock, so two workers may share it), and a rerun skips what is there: a kill lose
 most the controller being measured. ``--report`` only rebuilds the figure
 (``feasibility.png``) and the markdown table (``feasibility.md``) from the JSON.
 
-The printed model (``ModelParams(coupling="linear", stiffness="contact-length")``) is
-injected by this script into the env's model (``EnvConfig.params``) for its cells, as
-the env has no ``model=`` keyword here.
+The model of a cell is the env's ``model=`` keyword (``ModelParams.preset``: "default",
+or "printed", the paper's printed equations with the contact-length stiffness).
 """
 
 from __future__ import annotations
@@ -123,27 +122,6 @@ def env_kwargs(task: str, authority: float, variance: float) -> dict[str, Any]:
     return kw
 
 
-@contextlib.contextmanager
-def model_injected(model: str):
-    """While active, new envs are built on ``model`` ("default" or "printed")."""
-    from gear_env.envs import _common as cm
-    from gear_env.params import ModelParams
-
-    if model == "default":
-        yield
-        return
-    old = cm.EnvConfig.params
-
-    def printed(self):
-        return ModelParams(mu=self.mu, stiffness="contact-length", coupling="linear")
-
-    cm.EnvConfig.params = printed
-    try:
-        yield
-    finally:
-        cm.EnvConfig.params = old
-
-
 def make_agent(name: str, env):
     """A controller of the map by its ``agents.evaluate --agent`` name (``constant:A`` too)."""
     from agents.evaluate import parse_agent
@@ -153,13 +131,13 @@ def make_agent(name: str, env):
 
 def measure(key: str, name: str, episodes: int) -> dict[str, Any]:
     """One controller on one cell: regular fraction, mean closed-loop λ, effort."""
-    from agents._common import make_env
+    from agents.envs import make_env
     from agents.evaluate import evaluate
 
     model, task, authority, variance = parse_key(key)
     t0 = time.time()
-    with model_injected(model):
-        env = make_env("gear_env/HelicalGear-v0", env_kwargs(task, authority, variance))
+    env = make_env("gear_env/HelicalGear-v0", {**env_kwargs(task, authority, variance),
+                                                "model": model})
     agent = make_agent(name, env)
     r = evaluate(agent, env=env, episodes=episodes, seed=TEST_SEED)
     env.close()
