@@ -98,7 +98,7 @@ def test_bifurcation_and_map_records_name_the_model(tmp_path, capsys):
 
 def test_env_model_keyword(monkeypatch):
     from gear_env.envs import HelicalGearEnv
-    from gear_env.envs import _common as cm
+    from gear_env.envs import episodes as cm
     from gear_env.envs.vector import HelicalGearVectorEnv
 
     env = HelicalGearEnv(warmup_periods=5)
