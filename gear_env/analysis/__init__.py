@@ -10,7 +10,9 @@ Submodules, imported on first use so that ``import gear_env.analysis`` stays che
 - :mod:`~gear_env.analysis.timeseries`: time history, phase portrait, spectrum.
 - :mod:`~gear_env.analysis.chaosmap`: 2-D chaos maps over ω × a parameter (``gear-env map``).
 - :mod:`~gear_env.analysis.plotting`: figures (matplotlib, imported lazily).
-- :mod:`~gear_env.analysis.reproduce`: ``gear-env reproduce``.
+- :mod:`~gear_env.analysis.reproduce`: ``gear-env reproduce`` (the driver); the paper's
+  claims and the claim table in :mod:`~gear_env.analysis.claims`, the rendering of
+  REPORT.md in :mod:`~gear_env.analysis.report`.
 """
 
 from __future__ import annotations
