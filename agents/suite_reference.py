@@ -22,7 +22,17 @@ static-detuning runs with its defaults (8 noise seeds, a grid of 20, ω0 rounded
 observed ω0, as an engineer without the hidden parameters would. The whole run took
 about 3 minutes on one core (10 episodes; the per-pair wall time is in the JSON).
 
-``--markdown`` prints the README's suite table from the JSON (no evaluation).
+``--markdown`` prints the README's suite tables from the JSON (no evaluation).
+
+Suite v1: ``--v1-from docs/results/feasibility.json`` writes the ``"v1"`` block from the
+feasibility map (no-control, random, the constant grid, the privileged ceiling; 20
+episodes). ``--v1-baselines [--baselines NAME,...] [--splits ID,...]`` then measures the
+observation-only baselines (``V1_BASELINES``) on every v1 test split, 20 episodes from
+its ``eval_seed``, each built as ``agents.evaluate --agent NAME`` builds it (the tuned
+ones on the task's train split), and writes each record to ``v1.baselines`` as it
+completes (atomically; a rerun skips the pairs already there) with the summary
+``observation`` and ``best_observation`` in ``v1.references``. Neither step touches the
+v0 entries, and the baselines step leaves the map's v1 numbers as they are.
 """
 
 from __future__ import annotations
@@ -179,13 +189,16 @@ def v1_cell(split) -> str:
                      f"any feasibility cell of task {split.task!r}.")
 
 
-def v1_block(feasibility: dict[str, Any]) -> dict[str, Any]:
+def v1_block(feasibility: dict[str, Any],
+             baselines: dict[str, Any] | None = None) -> dict[str, Any]:
     """The ``"v1"`` block of the reference JSON from the feasibility map's JSON.
 
     Per v1 test split: every controller's record of its cell, and the references
     ``no_control``, ``random``, ``best_constant`` (its regular fraction and action),
     ``ceiling`` (``Split.ceiling``) and ``ceiling_regular_fraction``, and whether the
-    split meets issue 20's rules (``feasible``).
+    split meets issue 20's rules (``feasible``). ``baselines``, the observation-only
+    baselines' records by split (``--v1-baselines``), are kept in the block as
+    ``"baselines"`` and summarised in the references (:func:`v1_observation_references`).
 
     Raises:
         ValueError: If a v1 test split's cell is missing or incomplete.
@@ -218,45 +231,219 @@ def v1_block(feasibility: dict[str, Any]) -> dict[str, Any]:
             "ceiling_regular_fraction": cell[s.ceiling]["regular_fraction"],
             "feasible": status == "feasible",
         }
+    out["baselines"] = dict(baselines or {})
+    v1_observation_references(out)
     return out
 
 
 def write_v1(feasibility_path: Path, out: Path) -> dict[str, Any]:
-    """Put the v1 block into ``out`` (the v0 entries are left as they are)."""
+    """Put the v1 block into ``out`` (the v0 entries are left as they are).
+
+    The observation-only baselines already measured (``--v1-baselines``) are kept.
+    """
+    data = json.loads(out.read_text()) if out.exists() else {"version": 0, "splits": {}}
+    block = v1_block(json.loads(Path(feasibility_path).read_text()),
+                     (data.get("v1") or {}).get("baselines"))
+    data["v1"] = block
+    _write_json(out, data)
+    return block
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
     from gear_env.parallel import atomic_write_bytes
 
-    block = v1_block(json.loads(Path(feasibility_path).read_text()))
-    data = json.loads(out.read_text()) if out.exists() else {"version": 0, "splits": {}}
-    data["v1"] = block
-    atomic_write_bytes(out, (json.dumps(data, indent=1, allow_nan=False) + "\n").encode())
+    atomic_write_bytes(path, (json.dumps(data, indent=1, allow_nan=False) + "\n").encode())
+
+
+# ----------------------------------------------------------------------------------
+# suite v1: the observation-only (non-privileged) classical baselines
+# ----------------------------------------------------------------------------------
+
+#: The observation-only baselines a learned v1 agent must beat (issue 20, item 5).
+#: ``best-constant`` and ``ogy-delay`` tune on the task's train split (training seeds,
+#: ``agents.controllers.tuning``); ``delayed-feedback`` runs v0's gains
+#: (``agents.jobs.DELAYED_FEEDBACK``) and ``extremum-seeking`` its defaults: neither tunes.
+V1_BASELINES = ("best-constant", "ogy-delay", "delayed-feedback", "extremum-seeking")
+
+
+def v1_baseline_options(split, name: str) -> dict[str, Any]:
+    """The options of baseline ``name`` on ``split`` (the defaults but delayed feedback's)."""
+    from agents.jobs import DELAYED_FEEDBACK
+
+    if name == "delayed-feedback":
+        return dict(DELAYED_FEEDBACK[split.kwargs.get("control", "frequency")])
+    return {}
+
+
+def evaluate_v1_baseline(split, name: str, episodes: int) -> dict[str, Any]:
+    """One observation-only baseline on one v1 test split: the JSON record.
+
+    The agent is built as ``python -m agents.evaluate --agent NAME --env ID`` builds it
+    (tuned on the train split where it tunes; its tuning time is in ``tune_seconds``),
+    then judged in the closed loop over ``episodes`` episodes from the split's
+    ``eval_seed``.
+    """
+    import gymnasium as gym
+
+    import gear_env  # noqa: F401  (registers the suite)
+    from agents.controllers import CONTROLLER_READS
+    from agents.evaluate import evaluate, parse_agent
+
+    options = v1_baseline_options(split, name)
+    env = gym.make(split.id)
+    try:
+        t0 = time.perf_counter()
+        agent = parse_agent(name, env, **options)
+        t1 = time.perf_counter()
+        res = evaluate(agent, env=env, episodes=episodes, seed=split.eval_seed)
+        t2 = time.perf_counter()
+    finally:
+        env.close()
+    return _clean({
+        "regular_fraction": res.regular_fraction,
+        "mean_lyapunov": res.mean_lyapunov,
+        "mean_effort": res.mean_effort,
+        "mean_kpis": res.mean_kpis,
+        "reads": CONTROLLER_READS[name],
+        "options": options,
+        "agent": agent.describe(),
+        "episodes": episodes,
+        "seed": split.eval_seed,
+        "tune_seconds": round(t1 - t0, 1),
+        "seconds": round(t2 - t1, 1),
+    })
+
+
+def v1_observation_references(block: dict[str, Any]) -> None:
+    """Per v1 test split, put the baselines' regular fractions into ``references``.
+
+    ``observation``: every measured baseline's regular fraction; ``best_observation``:
+    the best of them (``{"name", "regular_fraction"}``, ties to the first of
+    ``V1_BASELINES``), or None while none is measured.
+    """
+    for sid, ref in block["references"].items():
+        recs = (block.get("baselines") or {}).get(sid, {})
+        fr = {n: recs[n]["regular_fraction"] for n in V1_BASELINES if n in recs}
+        ref["observation"] = fr
+        if fr:
+            best = max(fr, key=lambda n: (fr[n], -V1_BASELINES.index(n)))
+            ref["best_observation"] = {"name": best, "regular_fraction": fr[best]}
+        else:
+            ref["best_observation"] = None
+
+
+def run_v1_baselines(out: Path, episodes: int = 20, only: list[str] | None = None,
+                     names: tuple[str, ...] = V1_BASELINES) -> dict[str, Any]:
+    """Measure every missing (v1 test split, baseline) pair and write ``out`` after each.
+
+    Resumable: the pairs already in ``out``'s ``v1.baselines`` with the same number of
+    episodes are skipped. The v0 entries and the v1 cells' numbers are left as they are.
+
+    Raises:
+        ValueError: If ``out`` has no v1 block (``--v1-from`` writes it).
+    """
+    from gear_env import suite
+
+    data = json.loads(out.read_text()) if out.exists() else {}
+    block = data.get("v1")
+    if not block:
+        raise ValueError(f"`--out` {out} has no v1 block; write it first with --v1-from.")
+    base = block.setdefault("baselines", {})
+    # The cheap ones first (no tuning), so a short run leaves whole columns.
+    order = sorted(names, key=lambda n: (n in ("best-constant", "ogy-delay"), n))
+    todo = [(s, n) for n in order for s in suite.SPLITS_V1 if s.id in block["references"]
+            and (only is None or s.id in only)
+            if (base.get(s.id, {}).get(n) or {}).get("episodes") != episodes]
+    for split, name in todo:
+        t0 = time.perf_counter()
+        rec = evaluate_v1_baseline(split, name, episodes)
+        print(f"{split.id} {name}: regular {rec['regular_fraction']:.2f} "
+              f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+        data = json.loads(out.read_text())  # re-read: only this block's entries change
+        block = data["v1"]
+        block.setdefault("baselines", {}).setdefault(split.id, {})[name] = rec
+        v1_observation_references(block)
+        _write_json(out, data)
+    v1_observation_references(block)
+    _write_json(out, data)
     return block
 
 
 def markdown_v1(data: dict[str, Any]) -> str:
-    """The README's v1 suite table from the reference JSON's ``"v1"`` block."""
+    """The README's v1 suite table from the reference JSON's ``"v1"`` block.
+
+    Each named controller carries what it reads (``CONTROLLER_READS``). No learned agent
+    is trained on v1 yet: its column says so (no number is invented).
+    """
+    from agents.controllers import CONTROLLER_READS
     from gear_env import suite
 
     block = data.get("v1") or {"references": {}, "episodes": "?"}
+    base_eps = sorted({r.get("episodes") for recs in (block.get("baselines") or {}).values()
+                       for r in recs.values()} - {None})
     lines = ["| id | model | varies | split | generalisation | no-control | random "
-             "| best constant (a) | ceiling |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "| best constant (a) | best non-privileged classical | privileged ceiling "
+             "| best trained |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in suite.SPLITS_V1:
         r = block["references"].get(s.id)
         varies = s.varies.replace("|", "\\|")
         if r is None:
-            cells = ("—", "—", "—", f"{s.ceiling} —")
+            cells = ("—", "—", "—", "—", f"`{s.ceiling}` —", "—")
         else:
             rnd = "—" if r["random"] is None else f"{r['random']:.2f}"
             bc = "—" if r["best_constant"] is None else (
                 f"{r['best_constant']:.2f} ({r['best_constant_action']:g})")
-            cells = (f"{r['no_control']:.2f}", rnd, bc,
-                     f"{r['ceiling']} {r['ceiling_regular_fraction']:.2f}")
+            bo = r.get("best_observation")
+            obs = "not measured" if not bo else (
+                f"`{bo['name']}` {bo['regular_fraction']:.2f}")
+            cells = (f"{r['no_control']:.2f}", rnd, bc, obs,
+                     f"`{r['ceiling']}` {r['ceiling_regular_fraction']:.2f}",
+                     "not trained yet")
         lines.append(f"| `{s.id}` | {s.model} | {varies} | {s.split} | "
                      f"{s.generalisation or '—'} | " + " | ".join(cells) + " |")
+    named = dict.fromkeys(["best-constant", *V1_BASELINES,
+                           *(s.ceiling for s in suite.SPLITS_V1 if s.ceiling)])
+    reads = "; ".join(f"`{n}` reads {CONTROLLER_READS[n]}" for n in named)
     lines.append("")
     lines.append(f"Closed-loop regular fraction (λ < 0) over {block['episodes']} episodes from "
-                 "each test split's eval seed (`python -m agents.feasibility`); train splits "
-                 "are not measured (—).")
+                 "each test split's eval seed: no-control, random, the constants and the "
+                 "ceiling from `python -m agents.feasibility`; the non-privileged classical "
+                 f"column is the best of {', '.join(f'`{n}`' for n in V1_BASELINES)} "
+                 f"({'/'.join(map(str, base_eps)) or '?'} episodes, "
+                 "`python -m agents.suite_reference --v1-baselines`; `best-constant` and "
+                 "`ogy-delay` tune on the train split). Train splits are not measured (—). "
+                 f"What each reads: {reads}.")
+    return "\n".join(lines)
+
+
+def markdown_v1_baselines(data: dict[str, Any]) -> str:
+    """Every observation-only baseline on every v1 test split (docs/SUITE.md's table)."""
+    from gear_env import suite
+
+    block = data.get("v1") or {}
+    base = block.get("baselines") or {}
+    lines = ["| test split | " + " | ".join(f"`{n}`" for n in V1_BASELINES) + " |",
+             "|---|" + "---|" * len(V1_BASELINES)]
+    for s in suite.SPLITS_V1:
+        if s.id not in (block.get("references") or {}):
+            continue
+        recs = base.get(s.id, {})
+        cells = []
+        for n in V1_BASELINES:
+            rec = recs.get(n)
+            if rec is None:
+                cells.append("not measured")
+                continue
+            extra = ""
+            if n == "best-constant":
+                extra = f" (a = {', '.join(f'{a:g}' for a in rec['agent']['action'])})"
+            elif n == "ogy-delay":
+                ag = rec["agent"]
+                extra = (f" (period {ag['period']})" if "period" in ag
+                         else " (no orbit found)")
+            cells.append(f"{rec['regular_fraction']:.2f}{extra}")
+        lines.append(f"| `{s.id}` | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -320,7 +507,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Evaluate the classical controllers on every suite split and write "
                     "the reference JSON (regular fraction, closed-loop λ, effort, KPIs).",
     )
-    p.add_argument("--episodes", type=int, default=10, help="episodes per split (default 10)")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="episodes per split (default 10; 20 with --v1-baselines)")
     p.add_argument("--out", type=Path, default=OUT, help=f"output JSON (default {OUT})")
     p.add_argument("--resume", action="store_true", help="keep the pairs already in --out")
     p.add_argument("--splits", default=None, help="comma-separated suite ids (default all)")
@@ -328,6 +516,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print the README suite tables (v0, then v1) from --out and exit")
     p.add_argument("--v1-from", type=Path, default=None, metavar="FEASIBILITY.json",
                    help="write the v1 block of --out from agents.feasibility's JSON and exit")
+    p.add_argument("--v1-baselines", action="store_true",
+                   help="measure the observation-only baselines on every v1 test split "
+                        "(resumable; --episodes, default 20 here, and --splits apply) and "
+                        "write them into --out's v1 block")
+    p.add_argument("--baselines", default=None, metavar="NAME,...",
+                   help="with --v1-baselines: only these of "
+                        f"{', '.join(V1_BASELINES)} (default all)")
     p.add_argument("--results", type=Path, default=None,
                    help="with --markdown: a benchmark results.json for the best-trained column")
     return p
@@ -343,6 +538,8 @@ def main(argv: list[str] | None = None) -> int:
             print(markdown(data, results))
             print()
             print(markdown_v1(data))
+            print()
+            print(markdown_v1_baselines(data))
             return 0
         if args.v1_from:
             write_v1(args.v1_from, Path(args.out))
@@ -350,10 +547,19 @@ def main(argv: list[str] | None = None) -> int:
         from gear_env import _validate as v
         from gear_env import suite
 
-        episodes = v.integer_at_least("episodes", args.episodes, 1)
+        default = 20 if args.v1_baselines else 10
+        episodes = v.integer_at_least("episodes", default if args.episodes is None
+                                      else args.episodes, 1)
         only = None
         if args.splits:
             only = [suite.get(x.strip()).id for x in args.splits.split(",") if x.strip()]
+        if args.v1_baselines:
+            names = V1_BASELINES
+            if args.baselines:
+                names = tuple(v.choice("--baselines", x.strip(), V1_BASELINES)
+                              for x in args.baselines.split(",") if x.strip())
+            run_v1_baselines(Path(args.out), episodes, only, names)
+            return 0
         run(episodes, Path(args.out), args.resume, only)
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -56,7 +56,9 @@ def test_every_v1_test_split_is_a_measured_cell_and_meets_both_rules():
 
 def test_shipped_v1_references_are_the_feasibility_map_and_v0_is_untouched():
     shipped = suite.references()
-    assert shipped["v1"] == sr.v1_block(json.loads(FEASIBILITY.read_text()))
+    # Exactly the map's block, with the measured observation-only baselines kept beside it.
+    assert shipped["v1"] == sr.v1_block(json.loads(FEASIBILITY.read_text()),
+                                        shipped["v1"]["baselines"])
     assert all(sid.endswith("-v0") for sid in shipped["splits"])
     for sid, r in shipped["v1"]["references"].items():
         assert r["feasible"] and r["ceiling"] == suite.get(sid).ceiling
@@ -118,3 +120,69 @@ def test_feasibility_bad_input_is_one_sentence(argv, word, capsys, tmp_path):
     assert fz.main([*argv, "--out", str(tmp_path / "x.json"), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert word in err and len(err.strip().splitlines()) == 1
+
+
+def test_every_v1_test_split_has_every_observation_baseline_and_the_best_is_the_max():
+    from agents.controllers import CONTROLLER_READS
+
+    block = suite.references()["v1"]
+    tests = [s for s in suite.SPLITS_V1 if s.split != "train"]
+    assert set(block["references"]) == set(block["baselines"]) == {s.id for s in tests}
+    for s in tests:
+        recs, ref = block["baselines"][s.id], block["references"][s.id]
+        assert set(recs) == set(sr.V1_BASELINES), s.id
+        for name, rec in recs.items():
+            assert 0.0 <= rec["regular_fraction"] <= 1.0, (s.id, name)
+            assert rec["episodes"] == 20 and rec["seed"] == s.eval_seed == suite.TEST_SEED
+            assert rec["reads"] == CONTROLLER_READS[name] == "observation"
+            assert rec["options"] == sr.v1_baseline_options(s, name)
+        for name in ("best-constant", "ogy-delay"):  # tuned on the task's train split only
+            assert recs[name]["agent"]["train_env"] == suite.splits_of(s.task, 1)[0].id
+            assert recs[name]["agent"]["train_env"].endswith("-train-small-v1")
+        fr = {n: r["regular_fraction"] for n, r in recs.items()}
+        assert ref["observation"] == fr
+        assert ref["best_observation"]["regular_fraction"] == max(fr.values())
+        assert fr[ref["best_observation"]["name"]] == max(fr.values())
+
+
+def test_v1_baselines_resume_and_leave_v0_and_the_cells_alone(tmp_path, monkeypatch):
+    shipped = suite.references()
+    start = {**shipped, "v1": sr.v1_block(json.loads(FEASIBILITY.read_text()))}
+    out = tmp_path / "ref.json"
+    out.write_text(json.dumps(start))
+    calls = []
+
+    def fake(split, name, episodes):
+        calls.append((split.id, name))
+        return {"regular_fraction": 0.25 if name == "ogy-delay" else 0.05,
+                "episodes": episodes, "seed": split.eval_seed}
+
+    monkeypatch.setattr(sr, "evaluate_v1_baseline", fake)
+    only = ["gear_env/Fixed-test-small-v1"]
+    sr.run_v1_baselines(out, 3, only)
+    assert {n for _, n in calls} == set(sr.V1_BASELINES) and len(calls) == 4
+    data = json.loads(out.read_text())
+    assert {k: x for k, x in data.items() if k != "v1"} == {
+        k: x for k, x in shipped.items() if k != "v1"}  # v0 untouched
+    assert data["v1"]["splits"] == start["v1"]["splits"]  # the cells' numbers untouched
+    ref = data["v1"]["references"][only[0]]
+    assert ref["best_observation"] == {"name": "ogy-delay", "regular_fraction": 0.25}
+    assert ref["no_control"] == start["v1"]["references"][only[0]]["no_control"]
+    other = data["v1"]["references"]["gear_env/Damping-test-small-v1"]
+    assert other["best_observation"] is None and other["observation"] == {}
+    sr.run_v1_baselines(out, 3, only)
+    assert len(calls) == 4  # resumed: nothing re-measured
+    sr.run_v1_baselines(out, 4, only)
+    assert len(calls) == 8  # another episode count is another measurement
+    text = sr.markdown_v1(data)
+    assert "best non-privileged classical" in text and "`ogy-delay` 0.25" in text
+    assert "not trained yet" in text and "`lqr` reads model+true state" in text
+    assert "not measured" in text  # the splits without baselines say so
+
+
+def test_v1_baselines_need_the_v1_block(tmp_path, capsys):
+    out = tmp_path / "ref.json"
+    out.write_text(json.dumps({"version": 0, "splits": {}}))
+    assert sr.main(["--v1-baselines", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--v1-from" in err and len(err.strip().splitlines()) == 1
