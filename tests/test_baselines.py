@@ -47,6 +47,12 @@ def test_tuning_uses_the_train_split_and_training_seeds_only():
     # A keyword the caller changed on the test split is changed on the train split too.
     env = gym.make(test.id, max_detuning=0.01)
     assert train_env_of(env) == ("gear_env/Fixed-train-v0", {"max_detuning": 0.01})
+    # A v1 test split tunes on v1's train split of its task, never on v0's.
+    for s in suite.SPLITS_V1:
+        env = gym.make(s.id)
+        assert train_env_of(env) == (suite.splits_of(s.task, 1)[0].id, {}), s.id
+        assert train_env_of(env)[0].endswith("-train-small-v1")
+        env.close()
     # Any other env tunes on its own configuration.
     assert train_env_of(_env()) == (ENV_ID, {"omega0": OMEGA, "variance": 0.0,
                                              "max_detuning": 0.01})

@@ -4,7 +4,8 @@
 orbit and its linearisation). They learn it as an agent trains, on the *train* split of
 the task and on training seeds, never on the env's evaluation episodes:
 
-- an env made from a suite id (``gear_env.suite``) tunes on its task's "train" split,
+- an env made from a suite id (``gear_env.suite``) tunes on its task's "train" split of
+  the same suite version (a ``-v1`` test split on the ``-train-small-v1`` split),
   with the keywords the caller changed from the registered ones applied to it as well;
 - any other env tunes on the same id and keywords (its own configuration);
 - the tuning episodes are ``reset(seed=s)`` for s = ``seed``, ``seed + 1``, ..., which
@@ -42,7 +43,7 @@ def train_env_of(env) -> tuple[str, dict[str, Any]]:
     if env_id not in {s.id for s in suite.SPLITS}:
         return env_id, kwargs
     split = suite.get(env_id)
-    train = suite.splits_of(split.task)[0]
+    train = suite.splits_of(split.task, split.version)[0]  # the same tier's train split
     changed = {k: x for k, x in kwargs.items() if k not in split.kwargs or split.kwargs[k] != x}
     return train.id, changed
 
