@@ -395,8 +395,12 @@ def markdown_v1(data: dict[str, Any]) -> str:
             bc = "—" if r["best_constant"] is None else (
                 f"{r['best_constant']:.2f} ({r['best_constant_action']:g})")
             bo = r.get("best_observation")
-            obs = "not measured" if not bo else (
-                f"`{bo['name']}` {bo['regular_fraction']:.2f}")
+            if not bo:
+                obs = "not measured"
+            elif bo["regular_fraction"] == 0.0 and len(r["observation"]) > 1:
+                obs = f"0.00 (all {len(r['observation'])})"  # no single best to name
+            else:
+                obs = f"`{bo['name']}` {bo['regular_fraction']:.2f}"
             cells = (f"{r['no_control']:.2f}", rnd, bc, obs,
                      f"`{r['ceiling']}` {r['ceiling_regular_fraction']:.2f}",
                      "not trained yet")

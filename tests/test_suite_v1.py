@@ -186,3 +186,12 @@ def test_v1_baselines_need_the_v1_block(tmp_path, capsys):
     assert sr.main(["--v1-baselines", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "--v1-from" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_docs_show_the_shipped_v1_tables():
+    root = Path(__file__).resolve().parents[1]
+    data = suite.references()
+    table = sr.markdown_v1(data).split("\n\n")[0]
+    for doc in ("README.md", "docs/SUITE.md"):
+        assert table in (root / doc).read_text(), doc
+    assert sr.markdown_v1_baselines(data) in (root / "docs" / "SUITE.md").read_text()
