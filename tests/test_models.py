@@ -97,6 +97,7 @@ def test_bifurcation_and_map_records_name_the_model(tmp_path, capsys):
 
 
 def test_env_model_keyword(monkeypatch):
+    from gear_env._compat import NATIVE_VECTOR
     from gear_env.envs import HelicalGearEnv
     from gear_env.envs import episodes as cm
     from gear_env.envs.vector import HelicalGearVectorEnv
@@ -107,8 +108,11 @@ def test_env_model_keyword(monkeypatch):
     printed = HelicalGearEnv(model="printed", warmup_periods=5)
     assert printed.params == ModelParams.preset("printed") and printed.params.model == "printed"
     assert printed.config.stiffness == "contact-length"
-    over = HelicalGearVectorEnv(2, model="printed", stiffness="constant", warmup_periods=5)
+    over = HelicalGearEnv(model="printed", stiffness="constant", warmup_periods=5)
     assert over.params.model_overrides == {"stiffness": "constant"}
+    if NATIVE_VECTOR:  # the native vector env needs Gymnasium 1.x (gear_env._compat)
+        vec = HelicalGearVectorEnv(2, model="printed", stiffness="constant", warmup_periods=5)
+        assert vec.params.model_overrides == {"stiffness": "constant"}
     with pytest.raises(ValueError, match="`model` must be one of"):
         HelicalGearEnv(model="paper")
     # The "chaotic" window cache: one analysis per model.
