@@ -27,7 +27,13 @@ from typing import Any
 import numpy as np
 
 from agents.controllers.base import Controller, EnvInfo
-from agents.controllers.tuning import TUNE_SEED, check_tuning_seeds, config_key, make_train_env, train_env_of
+from agents.controllers.tuning import (
+    TUNE_SEED,
+    check_tuning_seeds,
+    config_key,
+    make_train_env,
+    resolve_train_split,
+)
 from gear_env import _validate as v
 
 CRITERIA = ("regular", "reward")
@@ -170,13 +176,8 @@ class BestConstant(Controller):
                  train_env_kwargs=None, grid=21, episodes: int = 5, seed: int = TUNE_SEED,
                  criterion: str = "regular", cache: str | None = None):
         super().__init__(info)
-        if train_env_id is None:
-            if env is None:
-                raise ValueError("`env` must be given for agent 'best-constant' (the choice is "
-                                 "made on its train split), got None.")
-            train_env_id, train_env_kwargs = train_env_of(env)
-        self.train_env_id = str(train_env_id)
-        self.train_env_kwargs = dict(train_env_kwargs or {})
+        self.train_env_id, self.train_env_kwargs = resolve_train_split(
+            "best-constant", env, train_env_id, train_env_kwargs)
         self.grid = grid_values(grid)
         self.seed, self.episodes = check_tuning_seeds(seed, episodes)
         self.criterion = v.choice("criterion", criterion, CRITERIA)

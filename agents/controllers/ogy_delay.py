@@ -46,7 +46,13 @@ from typing import Any
 import numpy as np
 
 from agents.controllers.base import Controller, EnvInfo
-from agents.controllers.tuning import TUNE_SEED, check_tuning_seeds, config_key, make_train_env, train_env_of
+from agents.controllers.tuning import (
+    TUNE_SEED,
+    check_tuning_seeds,
+    config_key,
+    make_train_env,
+    resolve_train_split,
+)
 from gear_env import _validate as v
 
 #: Periods tried for the orbit, lowest first (as the model-based OGY).
@@ -375,13 +381,8 @@ class OGYDelay(Controller):
         if info.periods_per_step != 1:
             raise ValueError(f"`periods_per_step` must be 1 for agent 'ogy-delay' (one kick per "
                              f"mesh period), got {info.periods_per_step}.")
-        if train_env_id is None:
-            if env is None:
-                raise ValueError("`env` must be given for agent 'ogy-delay' (its train split "
-                                 "runs the learning phase), got None.")
-            train_env_id, train_env_kwargs = train_env_of(env)
-        self.train_env_id = str(train_env_id)
-        self.train_env_kwargs = dict(train_env_kwargs or {})
+        self.train_env_id, self.train_env_kwargs = resolve_train_split(
+            "ogy-delay", env, train_env_id, train_env_kwargs)
         self.seed, self.episodes = check_tuning_seeds(seed, episodes)
         self.dither = v.in_range("dither", dither, 0.0, 1.0)
         if self.dither == 0.0:

@@ -48,6 +48,21 @@ def train_env_of(env) -> tuple[str, dict[str, Any]]:
     return train.id, changed
 
 
+def resolve_train_split(agent: str, env, train_env_id, train_env_kwargs,
+                        ) -> tuple[str, dict[str, Any]]:
+    """``(train_env_id, train_env_kwargs)`` as given, or `train_env_of` ``env``'s.
+
+    Raises:
+        ValueError: If neither ``train_env_id`` nor ``env`` is given (names ``agent``).
+    """
+    if train_env_id is None:
+        if env is None:
+            raise ValueError(f"`env` must be given for agent {agent!r} (it tunes on the env's "
+                             "train split), got None.")
+        train_env_id, train_env_kwargs = train_env_of(env)
+    return str(train_env_id), dict(train_env_kwargs or {})
+
+
 def check_tuning_seeds(seed: int, episodes: int) -> tuple[int, int]:
     """Validate ``seed`` and ``episodes``: every tuning seed below ``HELD_OUT_SEED``."""
     from agents.envs import HELD_OUT_SEED
