@@ -50,6 +50,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from gear_env import suite
+
 #: Constants tried in every cell (a = 0 is no-control).
 CONSTANT_GRID = (-1.0, -0.75, -0.5, -0.25, 0.25, 0.5, 0.75, 1.0)
 VARIANCES = (0.0, 5.22e-5, 1e-4, 2e-4, 5.22e-4)
@@ -63,12 +65,7 @@ EPISODES = 20
 OUT = Path("docs/results/feasibility.json")
 
 # Candidate v1 test splits, as env keywords without authority and noise.
-_PLANT_TEST = {
-    "mu": (0.3, 0.5),
-    "xi_scale": (0.8, 0.85),
-    "f_at": (0.23, 0.25),
-    "stiffness": ("constant", "contact-length"),
-}
+_PLANT_TEST = suite._PLANT_TEST  # v0's held-out plant ranges (gear_env.suite), not a copy
 _PLANT_NEAR_TEST = {
     "mu": (0.05, 0.15),
     "xi_scale": (0.9, 0.95),
