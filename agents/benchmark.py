@@ -33,17 +33,16 @@ import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from agents.envs import ALGOS
 from gear_env import _validate as v
 
-if TYPE_CHECKING:
-    pass
 from agents.jobs import (
     CLASSICAL,
     DEFAULT_EPISODES,
     DEFAULT_SEEDS,
+    DEFAULT_VERSION,
     Task,
     _load_done,
     _spec_hash,
@@ -164,6 +163,9 @@ def build_parser():
     p.add_argument("--suite", action=argparse.BooleanOptionalAction, default=True,
                    help="the registered task suite (gear_env.suite; default) or, with --no-suite, "
                    "the v0 env configurations")
+    p.add_argument("--version", type=int, default=DEFAULT_VERSION,
+                   help=f"suite version with --suite: 1 (small authority, default "
+                   f"{DEFAULT_VERSION}) or 0 (the large-authority tier)")
     p.add_argument("--tasks", default=None,
                    help="comma-separated task names or substrings (default: all; see --list-tasks)")
     p.add_argument("--agents", default=",".join((*ALGOS, *CLASSICAL)),
@@ -222,7 +224,8 @@ def main(argv: list[str] | None = None) -> int:
         from gear_env.cli import output_dir
 
         output_dir("--out", args.out)
-        every = suite_tasks(episodes) if args.suite else default_tasks(episodes=episodes)
+        version = v.choice("--version", args.version, (0, 1))
+        every = suite_tasks(episodes, version) if args.suite else default_tasks(episodes=episodes)
         tasks = select_tasks(every, args.tasks)
         if args.list_tasks:
             print("\n".join(t.name for t in tasks))

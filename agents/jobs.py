@@ -32,7 +32,16 @@ if TYPE_CHECKING:
 MODES = ("frequency", "damping")
 OMEGAS = (0.64, 1.2, "chaotic")
 VARIANCES = (0.0, 0.000522, 0.00522)  # the paper's levels (MODEL.md)
-CLASSICAL = ("no-control", "random", "static-detuning", "max-damping", "delayed-feedback")
+CLASSICAL = ("no-control", "random", "static-detuning", "max-damping", "delayed-feedback",
+             "best-constant", "ogy-delay", "extremum-seeking", "ogy-saturated", "lqr")
+#: Suite v1's classical references: the observation-only baselines (``reads ==
+#: "observation"``, the agents' own information) and, per split, its privileged ceiling.
+V1_OBSERVATION = ("no-control", "random", "best-constant", "ogy-delay", "delayed-feedback",
+                  "extremum-seeking")
+#: The suite version the benchmark runs by default (``--version``).
+DEFAULT_VERSION = 1
+#: The first budget of a learned run's learning curve (then ×3, ×10, ... up to the budget).
+CURVE_FIRST = 10_000
 #: Pyragas gain K and delay p per control mode: the best of the grid K ∈ {0.25 .. 4},
 #: p ∈ {1 .. 4} on 5 tuning episodes (seeds 2,000,000 on) at ω0 = 1.2, variance 0.00522,
 #: published in docs/results/results.json ("delayed_feedback" → "best") before this layout;
@@ -160,27 +169,35 @@ def default_tasks(episodes: int = DEFAULT_EPISODES, eval_seed: int = HELD_OUT_SE
     return tasks
 
 
-def suite_tasks(episodes: int = DEFAULT_EPISODES) -> list[Task]:
-    """The registered suite (``gear_env.suite``) as tasks: one per (task, test split).
+def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION) -> list[Task]:
+    """The registered suite (``gear_env.suite``) of ``version`` as tasks: one per test split.
 
     Each task trains on the suite task's train id and tests on one of its test ids, from
     that split's ``eval_seed``; the registered defaults *are* the configuration, so
     both kwargs are empty. Runs are scored by :func:`suite_score`: the suite's
-    ``normalized_score`` of the test split (0 = no control, 1 = the best classical
-    controller of ``gear_env/suite_reference.json``), clipped to ``SCORE_CLIP``.
+    ``normalized_score`` of the test split, clipped to ``SCORE_CLIP``. In v1, 0 is no
+    control and 1 the split's privileged ceiling (``Split.ceiling``); the references run
+    beside the learned agents are the observation-only baselines ``V1_OBSERVATION`` and
+    that ceiling. In v0, 1 is the best classical controller of
+    ``gear_env/suite_reference.json``.
     """
     from gear_env import suite
 
+    version = v.choice("version", version, (0, 1))
     tasks = []
-    for name in suite.TASKS:
-        splits = suite.splits_of(name)
+    for name in (suite.TASKS_V1 if version == 1 else suite.TASKS):
+        splits = suite.splits_of(name, version)
         train = next(s for s in splits if s.split == "train")
         for test in (s for s in splits if s.split != "train"):
             mode = test.kwargs.get("control", "frequency")
-            ctl = ("no-control", "random", "static-detuning", "delayed-feedback")
-            if mode == "damping":
-                ctl = (*ctl, "max-damping")
-            tasks.append(Task(f"{name}-{test.split}", train.id, {}, test.id, {},
+            if version == 1:
+                ctl = (*V1_OBSERVATION, test.ceiling)
+            else:
+                ctl = ("no-control", "random", "static-detuning", "delayed-feedback")
+                if mode == "damping":
+                    ctl = (*ctl, "max-damping")
+            label = test.id.split("/")[-1] if version == 1 else f"{name}-{test.split}"
+            tasks.append(Task(label, train.id, {}, test.id, {},
                               eval_seed=test.eval_seed, episodes=episodes,
                               normalize=suite_score(test.id),
                               controller_options={"delayed-feedback": dict(DELAYED_FEEDBACK[mode])},
@@ -285,42 +302,63 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
             run_dir: str | None) -> dict[str, Any]:
     """One job: train (learned agents) and evaluate on the test env's held-out seeds.
 
+    A learned agent saves a checkpoint at each log-spaced budget below ``budget``
+    (:func:`agents.curves.log_budgets` from ``CURVE_FIRST``); each checkpoint and the
+    final model are evaluated in the closed loop on the same held-out seeds, which makes
+    the run's learning curve. Classical controllers are built by
+    :func:`agents.evaluate.parse_agent`, so the privileged ones get the env they read.
+
     Returns:
-        ``{"metrics": evaluate(...).to_dict(), "train": {...} or None, "seconds": {...}}``.
+        ``{"metrics": evaluate(...).to_dict(), "train": {...} or None, "curve": [{"steps",
+        <scalar metrics>}, ...] or None (learned agents; the last point is the final
+        model), "seconds": {"train", "evaluate"}}``.
     """
-    from agents.controllers import EnvInfo, make_controller
     from agents.envs import make_env
-    from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate
+    from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate, parse_agent
 
     t0 = time.perf_counter()
     train_info = None
+    curve: list[dict[str, Any]] = []
     env = make_env(test_env_id, dict(test_kwargs))
     if kind == "learned":
+        from agents.curves import checkpoints, curve_callback, log_budgets
         from agents.training import train
 
         out = Path(run_dir)
         if out.exists():
             shutil.rmtree(out)  # a run killed mid-training restarts from scratch: same result
+        marks = log_budgets(budget, first=min(CURVE_FIRST, budget))[:-1]
         res = train(agent, env_id=train_env_id, env_kwargs=dict(train_kwargs), out=out, seed=run,
-                    timesteps=budget, progress_bar=False, tensorboard=False)
+                    timesteps=budget, progress_bar=False, tensorboard=False,
+                    extra_callbacks=[curve_callback(marks, out / "curve")] if marks else None)
         train_info = {"steps": int(res.num_timesteps), "dir": str(out)}
         policy = SB3Agent(out)
         first = eval_seed
+        t1 = time.perf_counter()
+        # The learning curve: every checkpoint on the same held-out seeds as the final model.
+        for steps, path in checkpoints(out):
+            r = evaluate(SB3Agent(path), env=env, episodes=episodes, seed=first)
+            curve.append({"steps": steps, **_finite(_metrics(r))})
     else:
-        info = EnvInfo.from_env(env)
         opts = dict(options)
         if agent == "random":
             opts.setdefault("seed", run)
         if agent in TUNED_ON_TRAIN:  # observation-only baselines tune on the task's train split
             opts.setdefault("train_env_id", train_env_id)
             opts.setdefault("train_env_kwargs", dict(train_kwargs))
-        policy = make_controller(agent, info, **opts)
+        # parse_agent gives the privileged controllers (ogy, lqr, ...) the env they read
+        policy = parse_agent(agent, env, **opts)
         first = eval_seed + run * episodes
-    t1 = time.perf_counter()
+        t1 = time.perf_counter()
     result = evaluate(policy, env=env, episodes=episodes, seed=first)
     env.close()
-    return {"metrics": _finite(result.to_dict()), "train": train_info,
-            "seconds": {"train": round(t1 - t0, 3), "evaluate": round(time.perf_counter() - t1, 3)}}
+    metrics = _finite(result.to_dict())
+    if kind == "learned":
+        curve.append({"steps": train_info["steps"], **_finite(_metrics(result))})
+    t_train = (t1 - t0) if kind == "learned" else 0.0
+    return {"metrics": metrics, "train": train_info, "curve": curve or None,
+            "seconds": {"train": round(t_train, 3),
+                        "evaluate": round(time.perf_counter() - t0 - t_train, 3)}}
 
 
 def _finite(obj):

@@ -64,33 +64,130 @@ def _mean_metrics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return out
 
 
+#: The composite references of the aggregate, one column per task: the best (highest mean
+#: score on that task) classical controller that reads only the observation, and the best
+#: privileged one (it reads the model, the true state or the true plant).
+BEST_OBSERVATION = "best observation-only classical"
+BEST_PRIVILEGED = "best privileged classical"
+
+
+def _reads(name: str) -> str:
+    from agents.controllers import CONTROLLER_READS
+
+    return CONTROLLER_READS.get(name, "observation")
+
+
+def best_classical(tasks: Sequence[Task], per_task: Mapping[str, Any], privileged: bool
+                   ) -> tuple[np.ndarray, list[str]] | None:
+    """Per task, the scores of the best classical controller of one kind: ``((runs, tasks), names)``.
+
+    "Best" is the highest mean score on the task's own test runs, so the reference is
+    chosen after seeing the test split: it favours the classical side of a comparison.
+    None where a task has no controller of that kind (or the run counts differ).
+    """
+    cols, names = [], []
+    for t in tasks:
+        agents = per_task[t.name]["agents"]
+        kind = [c for c in t.controllers if c in agents
+                and (_reads(c) != "observation") == privileged]
+        if not kind:
+            return None
+        best = max(kind, key=lambda c: (float(np.mean(agents[c]["scores"])), -kind.index(c)))
+        cols.append(agents[best]["scores"])
+        names.append(best)
+    if len({len(c) for c in cols}) != 1:
+        return None
+    return np.array(cols, dtype=float).T, names
+
+
+def _verdict(ci: Sequence[float]) -> str:
+    lo, hi = ci
+    if lo > 0.5:
+        return "learning wins"
+    if hi < 0.5:
+        return "learning loses"
+    return "no clear difference"
+
+
+def learning_curves(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]],
+                    per_task: Mapping[str, Any], *, reps: int) -> dict[str, Any]:
+    """The learned runs' curves, each point scored like the final model, and their IQM per budget."""
+    from agents.curves import aggregate_curves
+
+    by_name = {t.name: t for t in tasks}
+    runs = []
+    for rec in records:
+        if not rec.get("curve") or rec["task"] not in by_name:
+            continue
+        t = by_name[rec["task"]]
+        refs = per_task[t.name]["references"]
+        points = [{**p, "score": t.normalize(p, refs)} for p in rec["curve"]]
+        runs.append({"task": t.name, "algo": rec["agent"], "seed": rec["run"],
+                     "budgets": [p["steps"] for p in points], "points": points})
+    return {"aggregate": aggregate_curves(runs, reps=reps) if runs else {}, "runs": runs}
+
+
 def aggregate_results(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]], *, seeds: int,
                       budgets: Mapping[str, int], reps: int = 2000) -> dict[str, Any]:
-    """results.json from the job records (no wall times: reproducible bit for bit)."""
+    """results.json from the job records (no wall times: reproducible bit for bit).
+
+    Beside every agent that ran on all tasks, the aggregate has the two composite
+    references :data:`BEST_OBSERVATION` and :data:`BEST_PRIVILEGED`. Each learned agent
+    gets rliable's probability of improvement over both (over all tasks and per task),
+    and ``answer`` says per task whether learning beats the best observation-only
+    classical controller (the CI of P(learned > it) above ½), loses (below ½) or neither.
+    """
     from agents import stats
 
     scores, per_task = score_runs(tasks, records)
+    best = {BEST_OBSERVATION: best_classical(tasks, per_task, privileged=False),
+            BEST_PRIVILEGED: best_classical(tasks, per_task, privileged=True)}
+    for name, found in best.items():
+        if found is not None:
+            scores[name] = found[0]
     agg = stats.aggregate(scores, reps=reps) if scores else {}
     taus = np.round(np.linspace(-0.5, 1.5, 41), 3)
     profiles = stats.performance_profiles(scores, taus, reps=reps) if scores else {}
     learned = [a for a in scores if a in ALGOS]
     pairs = [(x, y) for i, x in enumerate(learned) for y in learned[i + 1:]]
+    pairs += [(x, ref) for x in learned for ref in best if ref in scores]
     poi = stats.probability_of_improvement(scores, pairs, reps=reps) if pairs else {}
+    answer = []
+    for j, t in enumerate(tasks):
+        for a in learned:
+            row = {"task": t.name, "agent": a}
+            one = {a: scores[a][:, j:j + 1]}
+            for ref, key in ((BEST_OBSERVATION, "observation"), (BEST_PRIVILEGED, "privileged")):
+                if best[ref] is None:
+                    continue
+                one[ref] = best[ref][0][:, j:j + 1]
+                p = stats.probability_of_improvement(one, [(a, ref)], reps=reps)[f"{a},{ref}"]
+                row[key] = {"name": best[ref][1][j], "mean_score": float(np.mean(one[ref])),
+                            "probability": p["probability"], "ci": p["ci"]}
+            iqm = stats.aggregate(one, reps=reps)
+            row["iqm"], row["iqm_ci"] = iqm[a]["iqm"], iqm[a]["iqm_ci"]
+            if "observation" in row:
+                row["verdict"] = _verdict(row["observation"]["ci"])
+            answer.append(row)
     return {
         "tasks": [{"name": t.name, "train_env_id": t.train_env_id, "train_kwargs": dict(t.train_kwargs),
                    "test_env_id": t.test_env_id, "test_kwargs": dict(t.test_kwargs),
                    "eval_seed": t.eval_seed, "episodes": t.episodes,
-                   "normalize": getattr(t.normalize, "__qualname__", str(t.normalize))}
+                   "normalize": getattr(t.normalize, "__qualname__", str(t.normalize)),
+                   "references": {c: _reads(c) for c in t.controllers}}
                   for t in tasks],
         "seeds": seeds,
         "budgets": dict(budgets),
         "default_budgets": {a: default_budget(a) for a in budgets},
         "aggregate": agg,
+        "best_classical": {ref: found[1] for ref, found in best.items() if found is not None},
         "runs": {a: {"tasks": [t.name for t in tasks], "scores": s.tolist()} for a, s in scores.items()},
         "performance_profiles": profiles,
         "probability_of_improvement": poi,
+        "answer": answer,
+        "curves": learning_curves(tasks, records, per_task, reps=reps),
         "per_task": per_task,
-        "jobs": [{k: r[k] for k in ("task", "agent", "run", "metrics", "train")} for r in records],
+        "jobs": [{k: r.get(k) for k in ("task", "agent", "run", "metrics", "train")} for r in records],
     }
 
 
@@ -105,6 +202,11 @@ def write_figures(out: Path, results: Mapping[str, Any]) -> list[Path]:
     if results["probability_of_improvement"]:
         paths.append(stats.plot_improvement(results["probability_of_improvement"],
                                             out / "improvement.png"))
+    curves = (results.get("curves") or {}).get("aggregate")
+    if curves:
+        from agents.curves import plot_curves
+
+        paths.append(plot_curves(curves, out / "curves.png"))
     return paths
 
 
@@ -114,6 +216,70 @@ def _fmt(x, nd=3) -> str:
     if isinstance(x, float):
         return f"{x:.{nd}f}"
     return str(x)
+
+
+def _score_text(results: Mapping[str, Any]) -> str:
+    ids = [t["test_env_id"] for t in results["tasks"]]
+    tail = ("Aggregates over runs × tasks with rliable: IQM, mean and optimality gap, 95 % "
+            "stratified-bootstrap confidence intervals.")
+    if ids and all(i.endswith("-v1") for i in ids):
+        return ("Score per run and task (suite v1, `gear_env.suite.normalized_score`): "
+                "(regular_fraction − no-control) / (privileged ceiling − no-control), clipped to "
+                "[−1, 2]; 0 = no control and 1 = the split's privileged ceiling (`lqr`, or "
+                "`ogy-saturated` on Damping), both measured once over 20 episodes "
+                "(`gear_env/suite_reference.json`). " + tail)
+    return ("Score per run and task: (regular_fraction − no-control) / (best classical − "
+            "no-control), clipped to [−1, 2] (the task's normaliser; 1 = the best classical "
+            "controller). " + tail)
+
+
+def _ci(x: float, ci: Sequence[float]) -> str:
+    return f"{x:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+
+
+def _answer_lines(results: Mapping[str, Any]) -> list[str]:
+    rows = results.get("answer") or []
+    if not rows:
+        return []
+    lines = ["## Does learning beat classical control?", "",
+             f"Per task and learned agent: the IQM of its normalised score over its runs, and "
+             f"rliable's probability of improvement P(learned > reference) with its 95 % CI "
+             f"against the best classical controller of each kind on that task. "
+             f"*{BEST_OBSERVATION}* reads what the agent reads (the observation); "
+             f"*{BEST_PRIVILEGED}* reads the model and the true state. Both are the best on "
+             f"the test runs themselves, which favours them. The verdict compares with the "
+             f"observation-only one: *learning wins* where the CI lies above ½, *loses* where "
+             f"it lies below, otherwise *no clear difference*.", "",
+             "| task | agent | IQM [95 % CI] | best observation-only (mean) | P(learned > it) "
+             "| best privileged (mean) | P(learned > it) | verdict |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        o, pv = r.get("observation"), r.get("privileged")
+        cells = [r["task"], r["agent"], _ci(r["iqm"], r["iqm_ci"])]
+        for ref in (o, pv):
+            cells += ([f"`{ref['name']}` ({ref['mean_score']:.2f})", _ci(ref["probability"], ref["ci"])]
+                      if ref else ["—", "—"])
+        cells.append(f"**{r['verdict']}**" if "verdict" in r else "—")
+        lines.append("| " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def _curve_lines(out: Path, results: Mapping[str, Any]) -> list[str]:
+    curves = (results.get("curves") or {}).get("aggregate") or {}
+    if not curves:
+        return []
+    lines = ["## Learning curves", "",
+             "Every learned run saves a checkpoint at log-spaced budgets; each checkpoint is "
+             "evaluated in the closed loop on the same held-out seeds as the final model and "
+             "scored like it. IQM of the normalised score over runs × tasks, 95 % "
+             "stratified-bootstrap CI (`results.json` → `curves` keeps every point).", ""]
+    if (out / "curves.png").is_file():
+        lines += ["![sample-efficiency curves](curves.png)", ""]
+    lines += ["| agent | env-steps | runs | IQM [95 % CI] |", "|---|---|---|---|"]
+    for algo, c in curves.items():
+        for b, n, iqm, ci in zip(c["budgets"], c["runs"], c["iqm"], c["iqm_ci"], strict=True):
+            lines.append(f"| {algo} | {b:,} | {n} | {_ci(iqm, ci)} |")
+    return [*lines, ""]
 
 
 def write_results_md(out: Path, results: Mapping[str, Any], timing: Mapping[str, Any] | None = None) -> Path:
@@ -127,10 +293,7 @@ def write_results_md(out: Path, results: Mapping[str, Any], timing: Mapping[str,
         "evaluated on held-out seeds; classical controllers are evaluated on "
         f"{results['seeds']} disjoint blocks of evaluation seeds.",
         "",
-        "Score per run and task: (regular_fraction − no-control) / (best classical − "
-        "no-control), clipped to [−1, 2] (the task's normaliser; 1 = the best classical "
-        "controller). Aggregates over runs × tasks with rliable: IQM, mean and optimality "
-        "gap, 95 % stratified-bootstrap confidence intervals.",
+        _score_text(results),
         "",
     ]
     if short:
@@ -140,6 +303,8 @@ def write_results_md(out: Path, results: Mapping[str, Any], timing: Mapping[str,
             for a, b in short.items())
             + ". They are below the defaults so that the whole grid runs on 2 cores; the scores "
             "of the learned agents are those of these budgets.**", ""]
+    lines += _answer_lines(results)
+    lines += _curve_lines(out, results)
     lines += ["## Aggregate", "",
               "| agent | runs | IQM [95 % CI] | mean [95 % CI] | optimality gap [95 % CI] |",
               "|---|---|---|---|---|"]

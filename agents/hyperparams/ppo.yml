@@ -49,3 +49,8 @@ gear_env/RunUp-train-v0: *gear
 gear_env/Plant-train-v0: *gear
 gear_env/Sensing-train-v0: *gear
 gear_env/Damping-train-v0: *gear
+# Suite v1 (small authority): the same entry again.
+gear_env/Fixed-train-small-v1: *gear
+gear_env/Windows-train-small-v1: *gear
+gear_env/Sensing-train-small-v1: *gear
+gear_env/Damping-train-small-v1: *gear
