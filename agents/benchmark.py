@@ -36,8 +36,6 @@ from pathlib import Path
 from typing import Any
 
 from agents.envs import ALGOS
-from gear_env import _validate as v
-
 from agents.jobs import (
     CLASSICAL,
     DEFAULT_EPISODES,
@@ -56,6 +54,7 @@ from agents.jobs import (
     suite_tasks,
 )
 from agents.report import aggregate_results, write_figures, write_results_md
+from gear_env import _validate as v
 
 # ----------------------------------------------------------------------------- driver
 

@@ -337,6 +337,8 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
         t1 = time.perf_counter()
         # The learning curve: every checkpoint on the same held-out seeds as the final model.
         for steps, path in checkpoints(out):
+            if steps >= res.num_timesteps:
+                continue  # the final model is the curve's last point
             r = evaluate(SB3Agent(path), env=env, episodes=episodes, seed=first)
             curve.append({"steps": steps, **_finite(_metrics(r))})
     else:

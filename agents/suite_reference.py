@@ -42,6 +42,7 @@ import json
 import math
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -369,11 +370,12 @@ def run_v1_baselines(out: Path, episodes: int = 20, only: list[str] | None = Non
     return block
 
 
-def markdown_v1(data: dict[str, Any]) -> str:
+def markdown_v1(data: dict[str, Any], results: Any = None) -> str:
     """The README's v1 suite table from the reference JSON's ``"v1"`` block.
 
-    Each named controller carries what it reads (``CONTROLLER_READS``). No learned agent
-    is trained on v1 yet: its column says so (no number is invented).
+    Each named controller carries what it reads (``CONTROLLER_READS``). The "best
+    trained" column comes from benchmark ``results.json`` dictionaries when given
+    (:func:`best_trained`); a split no learned agent ran on says "not trained yet".
     """
     from agents.controllers import CONTROLLER_READS
     from gear_env import suite
@@ -403,7 +405,7 @@ def markdown_v1(data: dict[str, Any]) -> str:
                 obs = f"`{bo['name']}` {bo['regular_fraction']:.2f}"
             cells = (f"{r['no_control']:.2f}", rnd, bc, obs,
                      f"`{r['ceiling']}` {r['ceiling_regular_fraction']:.2f}",
-                     "not trained yet")
+                     best_trained(results, s, empty="not trained yet"))
         lines.append(f"| `{s.id}` | {s.model} | {varies} | {s.split} | "
                      f"{s.generalisation or '—'} | " + " | ".join(cells) + " |")
     named = dict.fromkeys(["best-constant", *V1_BASELINES,
@@ -454,22 +456,23 @@ def markdown_v1_baselines(data: dict[str, Any]) -> str:
 LEARNED = ("ppo", "sac", "td3", "a2c")
 
 
-def best_trained(results: dict[str, Any] | None, split) -> str:
+def best_trained(results: Any, split, empty: str = "—") -> str:
     """The best learned agent on a test split, as "ALGO value (K seeds)".
 
-    Read from a benchmark ``results.json`` (``per_task``: means over training seeds);
-    "—" where the split has no learned agent.
+    Read from benchmark ``results.json`` dictionaries (one, or a list: v0's and v1's),
+    the task whose ``test_env_id`` is the split's (``per_task``: means over training
+    seeds); ``empty`` where no learned agent ran on the split.
     """
-    if not results or split.split == "train":
+    if split.split == "train":
         return "—"
-    entry = (results.get("per_task") or {}).get(f"{split.task}-{split.split}")
-    if not entry:
-        return "—"
-    rows = [(a, m) for a, m in entry["agents"].items() if a in LEARNED]
-    if not rows:
-        return "—"
-    a, m = max(rows, key=lambda r: r[1]["regular_fraction"])
-    return f"{a.upper()} {m['regular_fraction']:.2f} ({len(m['scores'])} seeds)"
+    for res in ([results] if isinstance(results, Mapping) else list(results or ())):
+        task = next((t["name"] for t in res.get("tasks", ()) if t.get("test_env_id") == split.id), None)
+        entry = (res.get("per_task") or {}).get(task)
+        rows = [(a, m) for a, m in (entry or {}).get("agents", {}).items() if a in LEARNED]
+        if rows:
+            a, m = max(rows, key=lambda r: r[1]["regular_fraction"])
+            return f"{a.upper()} {m['regular_fraction']:.2f} ({len(m['scores'])} seeds)"
+    return empty
 
 
 def markdown(data: dict[str, Any], results: dict[str, Any] | None = None) -> str:
@@ -527,8 +530,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--baselines", default=None, metavar="NAME,...",
                    help="with --v1-baselines: only these of "
                         f"{', '.join(V1_BASELINES)} (default all)")
-    p.add_argument("--results", type=Path, default=None,
-                   help="with --markdown: a benchmark results.json for the best-trained column")
+    p.add_argument("--results", type=Path, action="append", default=None,
+                   help="with --markdown: a benchmark results.json for the best-trained column "
+                   "(repeat it for v0's and v1's)")
     return p
 
 
@@ -537,11 +541,11 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.markdown:
-            results = json.loads(args.results.read_text()) if args.results else None
+            results = [json.loads(f.read_text()) for f in args.results or ()]
             data = json.loads(Path(args.out).read_text())
             print(markdown(data, results))
             print()
-            print(markdown_v1(data))
+            print(markdown_v1(data, results))
             print()
             print(markdown_v1_baselines(data))
             return 0

@@ -17,6 +17,7 @@ import pytest
 from agents import benchmark as bm
 from agents import envs as agent_envs
 from agents import jobs as bench_jobs
+from agents import report
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "frequency-omega1.2-var0.00522"
@@ -64,11 +65,29 @@ def test_a_suite_plugs_in_its_own_tasks_and_normaliser(tmp_path):
     assert res["runs"]["no-control"]["scores"] == [[1.0], [1.0]]  # no control → zero effort
     jobs = {(j["agent"], j["run"]): j for j in res["jobs"]}
     assert jobs[("no-control", 1)]["metrics"]["seed"] == 124  # classical run 1: next seed block
-    assert set(res["aggregate"]) == {"no-control", "static-detuning"}
+    # Beside the agents, the best classical controller of each kind (static-detuning reads the model).
+    assert set(res["aggregate"]) == {"no-control", "static-detuning", report.BEST_OBSERVATION,
+                                     report.BEST_PRIVILEGED}
+    assert res["best_classical"] == {report.BEST_OBSERVATION: ["no-control"],
+                                     report.BEST_PRIVILEGED: ["static-detuning"]}
+
+
+def test_suite_v1_is_the_default_with_observation_only_references_and_its_ceilings():
+    from agents.controllers import CONTROLLER_READS
+    from gear_env import suite
+
+    tasks = bench_jobs.suite_tasks()
+    assert [t.test_env_id for t in tasks] == [s.id for s in suite.SPLITS_V1 if s.split != "train"]
+    for t in tasks:
+        split = suite.get(t.test_env_id)
+        assert t.controllers[-1] == split.ceiling and "true state" in CONTROLLER_READS[split.ceiling]
+        assert all(CONTROLLER_READS[c] == "observation" for c in t.controllers[:-1])
+        assert t.train_env_id == suite.splits_of(split.task, 1)[0].id
+        assert t.normalize({"regular_fraction": 0.0}, {}) == 0.0  # v1: no control scores 0
 
 
 def test_the_registered_suite_is_a_task_list(tmp_path):
-    tasks = bench_jobs.suite_tasks(episodes=1)
+    tasks = bench_jobs.suite_tasks(episodes=1, version=0)
     names = [t.name for t in tasks]
     assert "Fixed-test" in names and "Windows-test-extrapolated" in names
     fixed = next(t for t in tasks if t.name == "Fixed-test")
@@ -156,7 +175,8 @@ def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_se
      (["--budget", "ppo=-3"], "`--budget ppo` must be an integer >= 1"),
      (["--tasks", "no-such-task"], "`--tasks` item 'no-such-task' matches no task"),
      (["--agents", "ppo,dqn"], "`--agents` must be one of"),
-     (["--seeds", "0"], "`--seeds` must be an integer >= 1")],
+     (["--seeds", "0"], "`--seeds` must be an integer >= 1"),
+     (["--version", "2"], "`--version` must be one of 0, 1")],
 )
 def test_bad_options_are_one_line_and_exit_2(tmp_path, capsys, args, message):
     assert bm.main(["--out", str(tmp_path), *args]) == 2
@@ -168,5 +188,7 @@ def test_bad_options_are_one_line_and_exit_2(tmp_path, capsys, args, message):
 def test_list_tasks_prints_every_task_name(capsys):
     assert bm.main(["--out", "unused", "--list-tasks"]) == 0  # the suite is the default
     assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.suite_tasks()]
+    assert bm.main(["--out", "unused", "--version", "0", "--list-tasks"]) == 0
+    assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.suite_tasks(version=0)]
     assert bm.main(["--out", "unused", "--no-suite", "--list-tasks"]) == 0
     assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.default_tasks()]

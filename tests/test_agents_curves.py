@@ -1,15 +1,10 @@
-"""Learning curves (agents.curves): budgets, checkpoints, closed-loop points, aggregation."""
+"""Learning curves (agents.curves, made by agents.benchmark): budgets, checkpoints, points, IQM."""
 
 from __future__ import annotations
 
-import json
-
 import pytest
 
-from agents.curves import aggregate_curves, checkpoints, log_budgets, main, run_curves
-
-TINY_PPO = {"n_envs": 8, "n_steps": 16, "batch_size": 64, "n_epochs": 1,
-            "policy_kwargs": "dict(net_arch=[8])", "eval_freq": 10**9, "save_freq": 10**9}
+from agents.curves import aggregate_curves, checkpoints, log_budgets
 
 
 def test_log_budgets_are_one_and_three_per_decade_and_end_at_the_total():
@@ -20,30 +15,33 @@ def test_log_budgets_are_one_and_three_per_decade_and_end_at_the_total():
         log_budgets(0)
 
 
-def test_run_curves_checkpoints_evaluates_and_aggregates(tmp_path):
-    res = run_curves(["Fixed"], ["ppo"], 2, budget=384, first=128, out=tmp_path / "c",
-                     runs_dir=tmp_path / "runs", episodes=1, reps=50, hyperparams=TINY_PPO)
-    # Checkpoints at the first rollout step at or past each budget (multiples of 8 envs).
-    assert [s for s, _ in checkpoints(tmp_path / "runs" / "Fixed__ppo__0")] == [128, 384]
-    assert len(res["runs"]) == 2
-    for rec in res["runs"]:
-        assert rec["test_env_id"].endswith("Fixed-test-v0")
-        assert [p["steps"] for p in rec["points"]] == [128, 384]
-        for p in rec["points"]:
+def test_a_benchmark_job_makes_a_learning_curve_on_the_held_out_seeds(tmp_path):
+    """A learned job checkpoints at the log budgets below its budget; each point is scored."""
+    from agents import benchmark, jobs
+    from gear_env import suite
+
+    split = suite.get("gear_env/Fixed-test-small-v1")
+    task = jobs.Task("Fixed-small", "gear_env/Fixed-train-small-v1", {}, split.id, {},
+                     eval_seed=split.eval_seed, episodes=1, normalize=jobs.suite_score(split.id),
+                     controllers=("no-control",))
+    res = benchmark.run_benchmark(tmp_path / "out", tasks=[task], agents=["ppo"], seeds=2,
+                                  budgets={"ppo": 20_480}, runs=tmp_path / "runs", workers=1, reps=100)
+    # 256 envs: the 10,000 mark is first reached at 10,240 (40 vector steps); the final model at 20,480.
+    assert [s for s, _ in checkpoints(tmp_path / "runs" / "Fixed-small" / "ppo" / "seed0")] == [10_240]
+    runs = res["curves"]["runs"]
+    assert len(runs) == 2
+    for r in runs:
+        assert [p["steps"] for p in r["points"]] == [10_240, 20_480]
+        for p in r["points"]:
             assert p["regular_fraction"] in (0.0, 1.0) and -1.0 <= p["score"] <= 2.0
-    c = res["curves"]["ppo"]
-    assert c["budgets"] == [128, 384] and c["runs"] == [2, 2]
+    final = {j["run"]: j["metrics"]["regular_fraction"] for j in res["jobs"] if j["agent"] == "ppo"}
+    assert {r["seed"]: r["points"][-1]["regular_fraction"] for r in runs} == final
+    c = res["curves"]["aggregate"]["ppo"]
+    assert c["budgets"] == [10_240, 20_480] and c["runs"] == [2, 2]
     for iqm, (lo, hi) in zip(c["iqm"], c["iqm_ci"], strict=True):
         assert lo <= iqm <= hi
-    saved = json.loads((tmp_path / "c" / "results.json").read_text())
-    assert saved["protocol"]["budgets"] == [128, 384] and len(saved["runs"]) == 2
-    assert (tmp_path / "c" / "curves.png").stat().st_size > 0
-    # --resume keeps finished runs: same records, nothing retrained.
-    before = sorted(p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("model_*_steps.zip"))
-    again = run_curves(["Fixed"], ["ppo"], 2, budget=384, first=128, out=tmp_path / "c",
-                       runs_dir=tmp_path / "runs", episodes=1, reps=50, hyperparams=TINY_PPO, resume=True)
-    after = sorted(p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("model_*_steps.zip"))
-    assert before == after and again["runs"] == res["runs"]
+    assert (tmp_path / "out" / "curves.png").stat().st_size > 0
+    assert "## Learning curves" in (tmp_path / "out" / "RESULTS.md").read_text()
 
 
 def test_aggregate_curves_iqm_of_known_scores():
@@ -51,11 +49,3 @@ def test_aggregate_curves_iqm_of_known_scores():
             for s in (0.0, 1.0, 1.0, 2.0)]
     c = aggregate_curves(recs, reps=50)["ppo"]
     assert c["budgets"] == [12] and c["iqm"] == [pytest.approx(1.0)]  # middle 50 %: 1, 1
-
-
-@pytest.mark.parametrize("args, needle", [(["--tasks", "Nope"], "task"), (["--algos", "dqn"], "--algos"),
-                                          (["--seeds", "0"], "--seeds")])
-def test_cli_bad_input_is_one_line_and_exit_2(args, needle, tmp_path, capsys):
-    assert main(["--out", str(tmp_path), *args]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and needle in err[0]

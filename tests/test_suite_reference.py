@@ -113,7 +113,7 @@ def test_evaluate_prints_the_normalized_score_of_a_suite_id(capsys):
 def test_suite_tasks_score_with_the_suite_normaliser():
     from agents import jobs
 
-    task = next(t for t in jobs.suite_tasks() if t.name == "Fixed-test")
+    task = next(t for t in jobs.suite_tasks(version=0) if t.name == "Fixed-test")
     refs = suite.references()["references"][task.test_env_id]
     assert task.normalize({"regular_fraction": refs["no_control"]}, {}) == 0.0
     assert task.normalize({"regular_fraction": None}, {}) == jobs.SCORE_CLIP[0]
