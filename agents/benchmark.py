@@ -3,7 +3,8 @@
 Every (task, agent, run) triple is one job on the job layer (:mod:`gear_env.parallel`,
 local processes by default, Ray with ``--backend ray [--address auto]``):
 
-- a learned agent (PPO, SAC, TD3, A2C) is trained on the task's *train* env with
+- a learned agent (PPO, SAC, TD3, A2C; RecurrentPPO as ``ppo_lstm`` with the extra
+  ``gear-env[recurrent]``, not in the default agents) is trained on the task's *train* env with
   training seed ``run`` and its budget, then evaluated on the task's *test* env on the
   held-out seeds ``task.eval_seed .. + episodes − 1``;
 - a classical controller (``agents.controllers``) is not trained; run r is evaluated on
@@ -35,7 +36,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.envs import ALGOS
+from agents.envs import ALGOS, CORE_ALGOS
 from agents.jobs import (
     CLASSICAL,
     DEFAULT_EPISODES,
@@ -63,7 +64,7 @@ def run_benchmark(
     out: str | Path,
     *,
     tasks: Sequence[Task] | None = None,
-    agents: Sequence[str] = (*ALGOS, *CLASSICAL),
+    agents: Sequence[str] = (*CORE_ALGOS, *CLASSICAL),
     seeds: int = DEFAULT_SEEDS,
     budgets: Mapping[str, int] | None = None,
     runs: str | Path = "runs/benchmark",
@@ -80,7 +81,8 @@ def run_benchmark(
     Args:
         out: Results directory (jobs/, results.json, timing.json, RESULTS.md, figures).
         tasks: The tasks; default :func:`default_tasks`.
-        agents: Learned (``ALGOS``) and classical (``CLASSICAL``) agents.
+        agents: Learned (``ALGOS``) and classical (``CLASSICAL``) agents; the default
+            leaves out the algorithms of optional extras (``ppo_lstm``).
         seeds: Runs per (task, agent): training seeds 0..K−1, or evaluation-seed blocks.
         budgets: Training steps per algorithm; default each yml's ``n_timesteps``.
         runs: Directory of the trained models.
@@ -107,6 +109,10 @@ def run_benchmark(
     reps = v.integer_at_least("reps", reps, 100)
     parallel.check_backend(backend, address)
     learned = [a for a in agents if a in ALGOS]
+    from agents.training import check_algo_available
+
+    for a in learned:  # a missing extra fails here, not in every job
+        check_algo_available(a)
     budgets = {a: int((budgets or {}).get(a) or default_budget(a)) for a in learned}
     specs = job_specs(tasks, agents, seeds, budgets, runs)
     jobs_dir = out / "jobs"
@@ -167,8 +173,9 @@ def build_parser():
                    f"{DEFAULT_VERSION}) or 0 (the large-authority tier)")
     p.add_argument("--tasks", default=None,
                    help="comma-separated task names or substrings (default: all; see --list-tasks)")
-    p.add_argument("--agents", default=",".join((*ALGOS, *CLASSICAL)),
-                   help="comma-separated agents (the classical references are always run)")
+    p.add_argument("--agents", default=",".join((*CORE_ALGOS, *CLASSICAL)),
+                   help="comma-separated agents (the classical references are always run; "
+                   "ppo_lstm, RecurrentPPO, needs the extra gear-env[recurrent])")
     p.add_argument("--seeds", type=int, default=DEFAULT_SEEDS,
                    help=f"runs per (task, agent) (default {DEFAULT_SEEDS})")
     p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,

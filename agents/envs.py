@@ -13,7 +13,15 @@ from collections.abc import Iterable, Mapping
 from typing import Any
 
 DEFAULT_ENV_ID = "gear_env/HelicalGear-v0"
-ALGOS = ("ppo", "sac", "td3", "a2c")
+ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm")
+#: Algorithms that need an optional extra, and the extra: ``ppo_lstm`` is sb3-contrib's
+#: RecurrentPPO (an LSTM policy, for the partially observed tasks). The names are accepted
+#: everywhere; the benchmark's default agents are ``CORE_ALGOS``, which ``gear-env[train]``
+#: trains alone.
+ALGO_EXTRAS = {"ppo_lstm": "gear-env[recurrent]"}
+CORE_ALGOS = tuple(a for a in ALGOS if a not in ALGO_EXTRAS)
+#: Algorithms whose policy carries a memory (an LSTM state) from step to step.
+RECURRENT_ALGOS = ("ppo_lstm",)
 
 # Seeds: training uses seed, seed + 1, ... for its n_envs sub-environments and its
 # EvalCallback uses TRAIN_EVAL_SEED_OFFSET + seed; the published evaluation uses seeds

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from agents.controllers import CONTROLLER_NAMES, PRIVILEGED_NAMES, EnvInfo, make_controller
-from agents.envs import DEFAULT_ENV_ID, HELD_OUT_SEED, make_env, parse_env_kwargs
+from agents.envs import DEFAULT_ENV_ID, HELD_OUT_SEED, RECURRENT_ALGOS, make_env, parse_env_kwargs
 from agents.judge import Episode, run_episode
 from gear_env import _validate as v
 from gear_env.analysis.plotting import pyplot, save_figure
@@ -90,14 +90,22 @@ class SB3Agent:
     ``predict`` normalises the observation the way the training env did (when
     ``vecnormalize.pkl`` exists) and calls the model's ``predict``.
 
+    A recurrent model (``ppo_lstm``, sb3-contrib's RecurrentPPO) keeps its LSTM state
+    between steps: ``predict(obs)`` without ``state`` and ``episode_start`` carries it
+    from one call to the next, and :meth:`reset` (which the closed-loop judge calls
+    before each episode) starts it again from zeros. Passing ``state`` or
+    ``episode_start`` is SB3's own protocol (``evaluate_policy``'s): the state given is
+    used and returned, and the one kept is left alone.
+
     Args:
         path: A run directory (``model.zip``, optional ``vecnormalize.pkl``,
             ``config.yml``), its ``best/`` subdirectory, or a model zip.
     """
 
     name = "sb3"
-    # A stateless torch policy: the closed-loop judge's twin shares it, and a stochastic
-    # draw is repeated for the twin from the same torch RNG state (agents.judge).
+    # A torch policy: a stochastic draw is repeated for the closed-loop judge's twin from
+    # the same torch RNG state (agents.judge), and the twin shares the network
+    # (for_twin): a feed-forward one as it is, a recurrent one with its own LSTM state.
     torch_policy = True
 
     def __init__(self, path: str | os.PathLike):
@@ -135,17 +143,49 @@ class SB3Agent:
                 self.obs_norm = pickle.load(fh)  # VecNormalize without its venv
         self.path = zip_path
         self.name = f"sb3:{algo}"
+        self.recurrent = algo in RECURRENT_ALGOS
+        self.reset()
 
     def reset(self, seed: int | None = None) -> None:
-        """Nothing to reset: the policy is deterministic given the observation."""
+        """Start a new episode: a recurrent policy's LSTM state back to zeros.
+
+        A feed-forward policy has nothing to reset (it is deterministic given the
+        observation).
+        """
+        self.lstm_state = None  # the LSTM state carried by predict(obs), None = zeros
+        self.episode_start = True
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        """SB3's protocol, on raw env observations."""
+        """SB3's protocol, on raw env observations; a recurrent policy's state carried.
+
+        Returns:
+            ``(action, state)``: the next LSTM state for a recurrent policy, else None.
+        """
         obs = np.asarray(observation, dtype=np.float32)
         if self.obs_norm is not None and self.obs_norm.norm_obs:
             obs = self.obs_norm.normalize_obs(obs)
-        return self.model.predict(obs, state=state, episode_start=episode_start,
-                                  deterministic=deterministic)
+        if not self.recurrent or state is not None or episode_start is not None:
+            return self.model.predict(obs, state=state, episode_start=episode_start,
+                                      deterministic=deterministic)
+        n = 1 if obs.ndim == 1 else obs.shape[0]
+        action, self.lstm_state = self.model.predict(
+            obs, state=self.lstm_state, episode_start=np.full(n, self.episode_start),
+            deterministic=deterministic)
+        self.episode_start = False
+        return action, self.lstm_state
+
+    def for_twin(self, env) -> SB3Agent:
+        """The agent that acts on the closed-loop judge's twin ``env``.
+
+        A feed-forward policy is stateless between steps: itself. A recurrent one: a
+        shallow copy sharing the network, with its own LSTM state (a copy of this one's
+        now), so that the twin's steps do not advance the main episode's memory.
+        """
+        if not self.recurrent:
+            return self
+        import copy
+
+        return copy.copy(self)  # predict rebinds .lstm_state, never writes into it
 
     def describe(self) -> dict[str, Any]:
         """Settings for the results page."""
@@ -442,6 +482,12 @@ def main(argv: list[str] | None = None) -> int:
         check_env_id(args.env)
         env_kwargs = parse_env_kwargs(args.env_kwargs)
         if str(args.agent).startswith("sb3:"):
+            import torch
+
+            # One observation at a time through a small network: torch's intra-op threads
+            # only cost, most of all on a shared machine (a 64-unit LSTM step of ppo_lstm
+            # measured 0.22 ms on one thread and 24-36 ms on two at load 4 on 2 cores).
+            torch.set_num_threads(1)
             # The model only makes sense on the observation and action it was trained on.
             trained = SB3Agent(args.agent[4:]).config.get("env_kwargs") or {}
             env_kwargs = {**{k: x for k, x in trained.items() if k in MODEL_KEYS}, **env_kwargs}

@@ -6,8 +6,9 @@
 **Closed loop.** The exponent that decides "regular" is that of the closed loop: right
 after reset a twin *env* is forked (``copy.deepcopy``, so it shares the Δω stream
 through its ``EnvState``), its 14-state is displaced by ``CLOSED_LOOP_D0`` along
-(1, ..., 1)/√14, and the same agent (a deep copy of it, for agents with state) acts
-on the twin's own observations. After every step the separation of the closed-loop
+(1, ..., 1)/√14, and the same agent (its ``for_twin`` copy, or a deep copy, for agents
+with state: a controller's memory, a recurrent policy's LSTM state) acts on the twin's
+own observations. After every step the separation of the closed-loop
 state is measured in the 14 states, and the twin's closed-loop state (the 14 states, the
 window of Poincaré points the observation is made of, and the last action) is
 renormalised back to distance ``CLOSED_LOOP_D0`` along it (Benettin's method), its
@@ -129,10 +130,11 @@ class ClosedLoopTwin:
 
     Args:
         env: The evaluation env, just reset (its wrappers are copied too).
-        agent: The agent; ``agent.for_twin(twin_env)`` (a controller bound to the twin,
-            see ``agents.controllers.Controller.for_twin``) or a deep copy acts on the
-            twin, unless it is a stateless torch policy (``torch_policy = True``, as
-            ``agents.evaluate.SB3Agent``), which the twin shares.
+        agent: The agent; ``agent.for_twin(twin_env)`` acts on the twin (a controller
+            bound to the twin, see ``agents.controllers.Controller.for_twin``;
+            ``agents.evaluate.SB3Agent`` itself, or for a recurrent policy the same
+            network with its own LSTM state), else the agent itself if it is a stateless
+            torch policy (``torch_policy = True``), else a deep copy.
         d0: Separation (``CLOSED_LOOP_D0``).
     """
 
@@ -143,10 +145,11 @@ class ClosedLoopTwin:
         self.env = copy.deepcopy(env)
         self.u = self.env.unwrapped
         self.u.record_kpis = False
-        if getattr(agent, "torch_policy", False):
+        if hasattr(agent, "for_twin"):
+            # rebinds agents that read their env; gives a stateful one its own state
+            self.agent = agent.for_twin(self.env)
+        elif getattr(agent, "torch_policy", False):
             self.agent = agent  # stateless between steps: the same policy acts on the twin
-        elif hasattr(agent, "for_twin"):
-            self.agent = agent.for_twin(self.env)  # rebinds agents that read their env
         else:
             self.agent = copy.deepcopy(agent)
         self.d0 = float(d0)

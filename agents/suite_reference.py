@@ -46,6 +46,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from agents.envs import ALGOS
+
 OUT = Path(__file__).resolve().parents[1] / "gear_env" / "suite_reference.json"
 #: A test split no classical controller regularises in this fraction of episodes is "open".
 OPEN_THRESHOLD = 0.8
@@ -453,7 +455,7 @@ def markdown_v1_baselines(data: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-LEARNED = ("ppo", "sac", "td3", "a2c")
+LEARNED = ALGOS
 
 
 def best_trained(results: Any, split, empty: str = "—") -> str:

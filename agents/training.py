@@ -32,6 +32,7 @@ import numpy as np
 import yaml
 
 from agents.envs import (
+    ALGO_EXTRAS,
     ALGOS,
     DEFAULT_ENV_ID,
     TRAIN_EVAL_SEED_OFFSET,
@@ -72,6 +73,33 @@ def sbx_available() -> bool:
     return importlib.util.find_spec("sbx") is not None
 
 
+#: The extra that installs sb3-contrib (RecurrentPPO, the algorithm ``ppo_lstm``).
+RECURRENT_EXTRA = ALGO_EXTRAS["ppo_lstm"]
+
+
+def sb3_contrib_available() -> bool:
+    """Whether sb3-contrib (the extra ``gear-env[recurrent]``) imports."""
+    import importlib.util
+
+    return importlib.util.find_spec("sb3_contrib") is not None
+
+
+def check_algo_available(algo: str) -> str:
+    """Return ``algo`` if it is one of ``ALGOS`` and its optional extra is installed.
+
+    Cheap (nothing is imported), so that a benchmark with ``ppo_lstm`` fails before its
+    first job rather than in each of them.
+
+    Raises:
+        ValueError: For an unknown algorithm, or ``ppo_lstm`` without sb3-contrib.
+    """
+    v.choice("algo", algo, ALGOS)
+    if algo == "ppo_lstm" and not sb3_contrib_available():
+        raise ValueError(f"`algo` 'ppo_lstm' (RecurrentPPO) needs the optional extra "
+                         f"{RECURRENT_EXTRA} (pip install sb3-contrib), which is not installed.")
+    return algo
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainResult:
     """Where one training run put its files, and how long it took.
@@ -102,11 +130,13 @@ class TrainResult:
 
 
 def algo_class(algo: str, backend: str = "sb3"):
-    """The class of ``algo`` ("ppo", "sac", "td3" or "a2c") in ``backend`` ("sb3" or "sbx").
+    """The class of ``algo`` (one of ``ALGOS``) in ``backend`` ("sb3" or "sbx").
+
+    ``ppo_lstm`` is sb3-contrib's ``RecurrentPPO`` (PyTorch, the SB3 backend only).
 
     Raises:
-        ValueError: For an unknown algorithm or backend, for SBX without the extra
-            installed, and for A2C on SBX (it has none).
+        ValueError: For an unknown algorithm or backend, for SBX or ``ppo_lstm`` without
+            their extra installed, and for A2C or ``ppo_lstm`` on SBX (it has neither).
     """
     v.choice("algo", algo, ALGOS)
     v.choice("backend", backend, BACKENDS)
@@ -120,6 +150,11 @@ def algo_class(algo: str, backend: str = "sb3"):
         if algo not in classes:
             raise ValueError(f"`backend` 'sbx' has ppo, sac and td3, got algo {algo!r}.")
         return classes[algo]
+    if algo == "ppo_lstm":
+        check_algo_available(algo)
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
     import stable_baselines3 as sb3
 
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3, "a2c": sb3.A2C}[algo]
@@ -368,7 +403,8 @@ def train(
     """Train one SB3 agent on the native vector env and save everything under ``out``.
 
     Args:
-        algo: "ppo", "sac", "td3" or "a2c".
+        algo: "ppo", "sac", "td3", "a2c" or "ppo_lstm" (RecurrentPPO, the extra
+            ``gear-env[recurrent]``).
         env_id: Gymnasium id; its entry in the yml supplies the defaults.
         env_kwargs: Env keywords; they override the entry's ``env_kwargs``.
         out: Run directory (created).
@@ -549,7 +585,8 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
         "train_seconds": None if train_seconds is None else round(train_seconds, 2),
         "resumed_from": str(resumed_from) if resumed_from else None,
         "versions": {"stable_baselines3": stable_baselines3.__version__,
-                     "torch": str(torch.__version__), **_sbx_versions(raw)},
+                     "torch": str(torch.__version__), **_sbx_versions(raw),
+                     **_contrib_versions(algo)},
     }
 
 
@@ -560,6 +597,14 @@ def _sbx_versions(raw: Mapping[str, Any]) -> dict[str, str]:
     import sbx
 
     return {"sbx": str(sbx.__version__), "jax": str(jax.__version__)}
+
+
+def _contrib_versions(algo: str) -> dict[str, str]:
+    if algo not in ALGO_EXTRAS:
+        return {}
+    import sb3_contrib
+
+    return {"sb3_contrib": str(sb3_contrib.__version__)}
 
 
 def _write_config(out: Path, config: Mapping[str, Any]) -> Path:

@@ -21,6 +21,8 @@ TINY = {
             "buffer_size": 1000},
     "td3": {"policy_kwargs": "dict(net_arch=[8])", "learning_starts": 64, "batch_size": 32,
             "buffer_size": 1000},
+    "ppo_lstm": {"policy_kwargs": "dict(lstm_hidden_size=8, net_arch=[8])", "n_steps": 32,
+                 "batch_size": 32, "n_epochs": 1},
 }
 FAST_ENV = {"warmup_periods": 20, "steps_per_period": 32}
 # The yml entries' training reward: the env's own Lyapunov shaping.
@@ -34,15 +36,17 @@ def _tiny_train(algo, out, **kw):
                  progress_bar=False, tensorboard=False, eval_freq=10**9, **kw)
 
 
-@pytest.mark.parametrize("algo", ["ppo", "a2c", "sac", "td3"])
+@pytest.mark.parametrize("algo", ["ppo", "a2c", "sac", "td3", "ppo_lstm"])
 def test_smoke_train_every_algorithm(algo, tmp_path):
+    if algo == "ppo_lstm":
+        pytest.importorskip("sb3_contrib", reason="needs the optional extra gear-env[recurrent]")
     res = _tiny_train(algo, tmp_path / algo)
     assert res.num_timesteps >= 256
     assert res.model_path.is_file() and res.config_path.is_file()
     assert res.vecnormalize_path is not None and res.vecnormalize_path.is_file()
     cfg = yaml.safe_load(res.config_path.read_text())
     assert cfg["algo"] == algo and cfg["env_kwargs"] == {**SHAPING, **FAST_ENV} and cfg["n_envs"] == 2
-    assert cfg["hyperparams"]["policy_kwargs"] == "dict(net_arch=[8])"
+    assert cfg["hyperparams"]["policy_kwargs"] == TINY[algo]["policy_kwargs"]
     from agents.evaluate import SB3Agent
 
     agent = SB3Agent(res.out)
@@ -114,7 +118,7 @@ def test_resume_without_checkpoint_is_an_error(tmp_path):
 
 
 def test_zoo_entries_parse_and_hold_a_budget():
-    for algo in ("ppo", "sac", "td3", "a2c"):
+    for algo in ("ppo", "sac", "td3", "a2c", "ppo_lstm"):
         raw = load_hyperparams(algo)
         assert int(float(raw["n_timesteps"])) >= 10_000
         kwargs, meta = split_hyperparams(raw, n_actions=1)
@@ -126,6 +130,7 @@ def test_zoo_entries_parse_and_hold_a_budget():
         assert meta["env_kwargs"] == {"reward": "lyapunov", "lyapunov_weight": 4.0, "effort_weight": 0.3}
     # The suite's standard budgets (issue 17): PPO >= 1M env-steps, SAC >= 200k.
     assert int(float(load_hyperparams("ppo")["n_timesteps"])) >= 1_000_000
+    assert int(float(load_hyperparams("ppo_lstm")["n_timesteps"])) >= 1_000_000
     assert int(float(load_hyperparams("sac")["n_timesteps"])) >= 200_000
     wrapped = {"vec_env_wrapper": [{"agents.rewards.LyapunovReward": {"lyapunov_weight": 4.0}}]}
     _, meta = split_hyperparams({"n_timesteps": 10, **wrapped}, 1)
