@@ -100,8 +100,10 @@ def best_classical(tasks: Sequence[Task], per_task: Mapping[str, Any], privilege
     return np.array(cols, dtype=float).T, names
 
 
-def _verdict(ci: Sequence[float]) -> str:
+def _verdict(ci: Sequence[float], learned: np.ndarray, reference: np.ndarray) -> str:
     lo, hi = ci
+    if np.all(learned <= 0.0) and np.all(reference <= 0.0):
+        return "neither regularises"
     if lo > 0.5:
         return "learning wins"
     if hi < 0.5:
@@ -167,7 +169,7 @@ def aggregate_results(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]
             iqm = stats.aggregate(one, reps=reps)
             row["iqm"], row["iqm_ci"] = iqm[a]["iqm"], iqm[a]["iqm_ci"]
             if "observation" in row:
-                row["verdict"] = _verdict(row["observation"]["ci"])
+                row["verdict"] = _verdict(row["observation"]["ci"], one[a], one[BEST_OBSERVATION])
             answer.append(row)
     return {
         "tasks": [{"name": t.name, "train_env_id": t.train_env_id, "train_kwargs": dict(t.train_kwargs),
@@ -249,7 +251,8 @@ def _answer_lines(results: Mapping[str, Any]) -> list[str]:
              f"*{BEST_PRIVILEGED}* reads the model and the true state. Both are the best on "
              f"the test runs themselves, which favours them. The verdict compares with the "
              f"observation-only one: *learning wins* where the CI lies above ½, *loses* where "
-             f"it lies below, otherwise *no clear difference*.", "",
+             f"it lies below, *neither regularises* where no run of either scores above 0, "
+             f"otherwise *no clear difference*.", "",
              "| task | agent | IQM [95 % CI] | best observation-only (mean) | P(learned > it) "
              "| best privileged (mean) | P(learned > it) | verdict |",
              "|---|---|---|---|---|---|---|---|"]
@@ -257,7 +260,9 @@ def _answer_lines(results: Mapping[str, Any]) -> list[str]:
         o, pv = r.get("observation"), r.get("privileged")
         cells = [r["task"], r["agent"], _ci(r["iqm"], r["iqm_ci"])]
         for ref in (o, pv):
-            cells += ([f"`{ref['name']}` ({ref['mean_score']:.2f})", _ci(ref["probability"], ref["ci"])]
+            name = ("none beats no control" if ref and ref["name"] == "no-control"
+                    else f"`{ref['name']}`" if ref else "")
+            cells += ([f"{name} ({ref['mean_score']:.2f})", _ci(ref["probability"], ref["ci"])]
                       if ref else ["—", "—"])
         cells.append(f"**{r['verdict']}**" if "verdict" in r else "—")
         lines.append("| " + " | ".join(cells) + " |")

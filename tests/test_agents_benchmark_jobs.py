@@ -192,3 +192,32 @@ def test_list_tasks_prints_every_task_name(capsys):
     assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.suite_tasks(version=0)]
     assert bm.main(["--out", "unused", "--no-suite", "--list-tasks"]) == 0
     assert capsys.readouterr().out.split() == [t.name for t in bench_jobs.default_tasks()]
+
+
+def test_the_answer_compares_learned_runs_with_the_best_classical_of_each_kind():
+    """P(learned > best observation-only / privileged) per task, and the verdict from its CI."""
+    def score(metrics, references):
+        return float(metrics["regular_fraction"])
+
+    def task(name):
+        return bench_jobs.Task(name, agent_envs.DEFAULT_ENV_ID, {}, agent_envs.DEFAULT_ENV_ID, {},
+                               normalize=score, controllers=("no-control", "ogy-delay", "lqr"))
+
+    fractions = {  # per task: agent -> the regular fraction of its 5 runs
+        "wins": {"ppo": [1.0] * 5, "no-control": [0.0] * 5, "ogy-delay": [0.1] * 5, "lqr": [1.0] * 5},
+        "loses": {"ppo": [0.0] * 5, "no-control": [0.0] * 5, "ogy-delay": [0.9] * 5, "lqr": [1.0] * 5},
+        "nothing": {"ppo": [0.0] * 5, "no-control": [0.0] * 5, "ogy-delay": [0.0] * 5, "lqr": [1.0] * 5},
+    }
+    records = [{"task": t, "agent": a, "run": r, "metrics": {"regular_fraction": x}, "train": None}
+               for t, by in fractions.items() for a, xs in by.items() for r, x in enumerate(xs)]
+    res = report.aggregate_results([task(t) for t in fractions], records, seeds=5, budgets={}, reps=200)
+    rows = {r["task"]: r for r in res["answer"]}
+    assert {t: r["verdict"] for t, r in rows.items()} == {
+        "wins": "learning wins", "loses": "learning loses", "nothing": "neither regularises"}
+    assert rows["wins"]["observation"]["name"] == "ogy-delay" and rows["wins"]["privileged"]["name"] == "lqr"
+    assert rows["wins"]["observation"]["probability"] == 1.0
+    assert rows["wins"]["privileged"]["probability"] == 0.5  # ties count one half
+    assert rows["nothing"]["observation"]["name"] == "no-control"  # the first of a tie at 0
+    assert res["best_classical"][report.BEST_OBSERVATION] == ["ogy-delay", "ogy-delay", "no-control"]
+    poi = res["probability_of_improvement"][f"ppo,{report.BEST_OBSERVATION}"]
+    assert poi["ci"][0] <= poi["probability"] <= poi["ci"][1]
