@@ -191,7 +191,11 @@ def test_v1_baselines_need_the_v1_block(tmp_path, capsys):
 def test_the_docs_show_the_shipped_v1_tables():
     root = Path(__file__).resolve().parents[1]
     data = suite.references()
-    table = sr.markdown_v1(data).split("\n\n")[0]
+    # The best-trained column is the published benchmark's (v1 and, for v0, the earlier run).
+    results = [json.loads((root / "docs" / "results" / f).read_text())
+               for f in ("v0/results.json", "results.json")]
+    table = sr.markdown_v1(data, results).split("\n\n")[0]
+    assert "not trained yet" not in table
     for doc in ("README.md", "docs/SUITE.md"):
         assert table in (root / doc).read_text(), doc
     assert sr.markdown_v1_baselines(data) in (root / "docs" / "SUITE.md").read_text()
