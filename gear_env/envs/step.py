@@ -18,6 +18,7 @@ from numba.core.typing.typeof import Purpose
 
 from gear_env import dynamics as dyn
 from gear_env.analysis.indicators import period_ratios_nb
+from gear_env.envs import step_io as sio
 from gear_env.envs.config import (
     D_MAX,
     DIVERGENCE_LIMIT,
@@ -377,45 +378,44 @@ def _advance_env(x, omegas, om_steps, c, tab, n_steps, out):
 
 
 @njit(cache=True)
-def _step_pre(i, do_pre, cfg, st, noise, out, work):
+def _step_pre(i, do_pre, cfg, io):
     """The first part of sub-env i's step: action → Ω_k and Δξ (`_pre`, if ``do_pre``).
 
     Returns True if env i advances this step (then ``t[i]`` counts it); False if its
     action is not finite (status 1) or its noise block ran out (status 2): then nothing
-    of row i changed.
+    of row i changed. ``io`` is the `step_io.PreIO` of the step's inputs.
     """
     if do_pre:
-        stream = noise.z[i, : noise.zlen[i]]
-        status, pos, eff, _, dx, pv = _pre(cfg, work.a_in[i], st.a[i], st.omega0[i],
-                                           noise.sd[i], stream, noise.zpos[i],
-                                           noise.prev[i], out.delta[i], out.omegas[i],
-                                           out.om_steps[i], st.coef[i])
-        out.status[i] = status
+        stream = io.z[i, : io.zlen[i]]
+        status, pos, eff, _, dx, pv = _pre(cfg, io.a_in[i], io.a[i], io.omega0[i], io.sd[i],
+                                           stream, io.zpos[i], io.prev[i], io.delta[i],
+                                           io.omegas[i], io.om_steps[i], io.coef[i])
+        io.status[i] = status
         if status != 0:
             return False
-        noise.zpos[i] = pos
-        noise.prev[i] = pv
-        out.effort[i] = eff
-        out.dxi[i] = dx
-    st.t[i] += 1
+        io.zpos[i] = pos
+        io.prev[i] = pv
+        io.effort[i] = eff
+        io.dxi[i] = dx
+    io.t[i] += 1
     return True
 
 
 @njit(cache=True)
-def _step_post(i, cfg, st, out, work):
+def _step_post(i, cfg, io):
     """The last part of sub-env i's step, after the kernel advanced ``x[i]`` (and ``y[i]``).
 
-    The window/dispersion/observation (`_post` on the step's points ``work.pts[i]``),
+    The window/dispersion/observation (`_post` on the step's points ``io.pts[i]``),
     the reward (with reward="lyapunov" the rate of the twin ``y[i]``, then its
-    renormalisation) and the episode-end flags.
+    renormalisation) and the episode-end flags. ``io`` is the `step_io.PostIO` of the inputs.
     """
-    x, y = st.x, st.y
-    d, p, dv = _post(work.pts[i], st.win[i], st.obs[i], st.a[i], st.omega0_n[i], cfg.k_hist,
-                     cfg.n_win, work.ratios[i])
-    out.d[i] = d
-    out.period[i] = p
-    out.diverged[i] = dv
-    r = -d - cfg.effort_weight * out.effort[i]
+    x, y = io.x, io.y
+    d, p, dv = _post(io.pts[i], io.win[i], io.obs[i], io.a[i], io.omega0_n[i], cfg.k_hist,
+                     cfg.n_win, io.ratios[i])
+    io.d[i] = d
+    io.period[i] = p
+    io.diverged[i] = dv
+    r = -d - cfg.effort_weight * io.effort[i]
     if cfg.reward_mode == 1:
         # agents.rewards.LyapunovReward's shaping, on a twin y = x + d0 e carried in the
         # state: the local rate log(|y - x| / d0) over the step, then renormalised.
@@ -429,7 +429,7 @@ def _step_post(i, cfg, st, out, work):
         if not np.isfinite(rate):
             rate = LYAP_RATE_CLIP
         rate = min(max(rate, -LYAP_RATE_CLIP), LYAP_RATE_CLIP)
-        out.rate[i] = rate
+        io.rate[i] = rate
         r = r - cfg.lyap_weight * rate
         if dist > 0.0:
             scale = LYAP_D0 / dist
@@ -438,14 +438,14 @@ def _step_post(i, cfg, st, out, work):
         else:
             for j in range(dyn.N_STATE):
                 y[i, j] = x[i, j] + LYAP_D0 * LYAP_DIR
-    out.rewards[i] = r
-    out.terminated[i] = dv
-    t_now = st.t[i]
-    out.truncated[i] = t_now >= cfg.limit
+    io.rewards[i] = r
+    io.terminated[i] = dv
+    t_now = io.t[i]
+    io.truncated[i] = t_now >= cfg.limit
 
 
 @njit(cache=True)
-def _step_env(i, do_pre, kpi_on, cfg, st, noise, out, work):
+def _step_env(i, do_pre, kpi_on, cfg, pre, post, kern):
     """THE env step of sub-env ``i`` on the scalar kernel; row ``i`` is written only.
 
     `_step_pre` (action → Ω_k and Δξ; status 2 = noise block exhausted, then nothing
@@ -455,20 +455,21 @@ def _step_env(i, do_pre, kpi_on, cfg, st, noise, out, work):
     it for its batch of one (`step_serial`); the vector env's `step_parallel` runs the
     same `_step_pre` and `_step_post` around the SIMD kernel (and this function when
     KPIs are recorded). The step counter ``t[i]`` counts the steps that advanced.
+    ``pre``, ``post``, ``kern``: the `step_io.PreIO`, `step_io.PostIO` and `step_io.KernelIO` of the inputs.
     """
-    if not _step_pre(i, do_pre, cfg, st, noise, out, work):
+    if not _step_pre(i, do_pre, cfg, pre):
         return
-    tab = cfg.tabs[st.tab_index[i]]
+    k = kern
+    tab = cfg.tabs[k.tab_index[i]]
     if kpi_on:
-        _kpi_periods(st.x[i], out.omegas[i], out.om_steps[i], st.coef[i], tab, cfg.n_steps,
-                     work.pts[i], st.kpi[i])
+        _kpi_periods(k.x[i], k.omegas[i], k.om_steps[i], k.coef[i], tab, cfg.n_steps, k.pts[i],
+                     k.kpi[i])
     else:
-        _advance_env(st.x[i], out.omegas[i], out.om_steps[i], st.coef[i], tab, cfg.n_steps,
-                     work.pts[i])
+        _advance_env(k.x[i], k.omegas[i], k.om_steps[i], k.coef[i], tab, cfg.n_steps, k.pts[i])
     if cfg.reward_mode == 1:
-        _advance_env(st.y[i], out.omegas[i], out.om_steps[i], st.coef[i], tab, cfg.n_steps,
-                     work.ypts[i])
-    _step_post(i, cfg, st, out, work)
+        _advance_env(k.y[i], k.omegas[i], k.om_steps[i], k.coef[i], tab, cfg.n_steps,
+                     k.ypts[i])
+    _step_post(i, cfg, post)
 
 
 @njit(cache=True)
@@ -485,9 +486,12 @@ def step_serial(run, do_pre, kpi_on, cfg, st, noise, out, work):
         `_pre` and call again without ``do_pre``) and envs with a non-finite action
         (not advanced, nothing changed).
     """
+    pre = sio.pre_io(st, noise, out, work)  # each phase's arrays (step_io), once per call
+    post = sio.post_io(st, out, work)
+    kern = sio.kernel_io(st, out, work)
     for i in range(run.shape[0]):
         if run[i]:
-            _step_env(i, do_pre, kpi_on, cfg, st, noise, out, work)
+            _step_env(i, do_pre, kpi_on, cfg, pre, post, kern)
     return _count_status(run, do_pre, out.status)
 
 
@@ -514,9 +518,12 @@ def step_parallel_scalar(run, do_pre, kpi_on, cfg, st, noise, out, work):
     False``). Every write goes to row ``i``: each sub-env's numbers are `step_serial`'s
     (same arguments).
     """
+    pre = sio.pre_io(st, noise, out, work)
+    post = sio.post_io(st, out, work)
+    kern = sio.kernel_io(st, out, work)
     for i in prange(run.shape[0]):
         if run[i]:
-            _step_env(i, do_pre, kpi_on, cfg, st, noise, out, work)
+            _step_env(i, do_pre, kpi_on, cfg, pre, post, kern)
     return _count_status(run, do_pre, out.status)
 
 
@@ -617,10 +624,13 @@ def step_parallel(run, do_pre, kpi_on, cfg, st, noise, out, work):
     are recorded (``kpi_on``, evaluation) it is `step_parallel_scalar`'s loop.
     """
     n = run.shape[0]
+    pre = sio.pre_io(st, noise, out, work)
+    post = sio.post_io(st, out, work)
+    kern = sio.kernel_io(st, out, work)
     if kpi_on:
         for i in prange(n):
             if run[i]:
-                _step_env(i, do_pre, kpi_on, cfg, st, noise, out, work)
+                _step_env(i, do_pre, kpi_on, cfg, pre, post, kern)
         return _count_status(run, do_pre, out.status)
     tabs = cfg.tabs
     traj, blocks = _simd_blocks(run, st.tab_index, tabs.shape[0], cfg.reward_mode == 1)
@@ -632,18 +642,18 @@ def step_parallel(run, do_pre, kpi_on, cfg, st, noise, out, work):
         for q in range(blocks[b, 1]):
             tr = traj[start + q]
             if tr & 1 == 0:  # env i's x; its twin y (if any) is the next entry
-                ok = _step_pre(tr >> 1, do_pre, cfg, st, noise, out, work)
+                ok = _step_pre(tr >> 1, do_pre, cfg, pre)
             if ok:
                 lanes[n_live] = tr
                 n_live += 1
         if n_live == 0:
             continue
-        _advance_block(lanes[:n_live], st.x, st.y, out.omegas, out.om_steps, st.coef, tabs,
-                       st.tab_index, cfg.n_steps, work.pts, work.ypts)
+        _advance_block(lanes[:n_live], kern.x, kern.y, kern.omegas, kern.om_steps, kern.coef,
+                       tabs, kern.tab_index, cfg.n_steps, kern.pts, kern.ypts)
         for q in range(n_live):
             tr = lanes[q]
             if tr & 1 == 0:
-                _step_post(tr >> 1, cfg, st, out, work)
+                _step_post(tr >> 1, cfg, post)
     return _count_status(run, do_pre, out.status)
 
 
