@@ -34,10 +34,6 @@ OMEGAS = (0.64, 1.2, "chaotic")
 VARIANCES = (0.0, 0.000522, 0.00522)  # the paper's levels (MODEL.md)
 CLASSICAL = ("no-control", "random", "static-detuning", "max-damping", "delayed-feedback",
              "best-constant", "ogy-delay", "extremum-seeking", "ogy-saturated", "lqr")
-#: Suite v1's classical references: the observation-only baselines (``reads ==
-#: "observation"``, the agents' own information) and, per split, its privileged ceiling.
-V1_OBSERVATION = ("no-control", "random", "best-constant", "ogy-delay", "delayed-feedback",
-                  "extremum-seeking")
 #: The suite version the benchmark runs by default (``--version``).
 DEFAULT_VERSION = 1
 #: The first budget of a learned run's learning curve (then ×3, ×10, ... up to the budget).
@@ -177,10 +173,11 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION
     both kwargs are empty. Runs are scored by :func:`suite_score`: the suite's
     ``normalized_score`` of the test split, clipped to ``SCORE_CLIP``. In v1, 0 is no
     control and 1 the split's privileged ceiling (``Split.ceiling``); the references run
-    beside the learned agents are the observation-only baselines ``V1_OBSERVATION`` and
-    that ceiling. In v0, 1 is the best classical controller of
+    beside the learned agents are no-control, random, the observation-only baselines
+    ``agents.suite_reference.V1_BASELINES`` and that ceiling. In v0, 1 is the best classical controller of
     ``gear_env/suite_reference.json``.
     """
+    from agents.suite_reference import V1_BASELINES
     from gear_env import suite
 
     version = v.choice("version", version, (0, 1))
@@ -191,7 +188,7 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION
         for test in (s for s in splits if s.split != "train"):
             mode = test.kwargs.get("control", "frequency")
             if version == 1:
-                ctl = (*V1_OBSERVATION, test.ceiling)
+                ctl = ("no-control", "random", *V1_BASELINES, test.ceiling)
             else:
                 ctl = ("no-control", "random", "static-detuning", "delayed-feedback")
                 if mode == "damping":

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from agents.controllers import reads_of
 from agents.envs import ALGOS
 
 if TYPE_CHECKING:
@@ -71,12 +72,6 @@ BEST_OBSERVATION = "best observation-only classical"
 BEST_PRIVILEGED = "best privileged classical"
 
 
-def _reads(name: str) -> str:
-    from agents.controllers import CONTROLLER_READS
-
-    return CONTROLLER_READS.get(name, "observation")
-
-
 def best_classical(tasks: Sequence[Task], per_task: Mapping[str, Any], privileged: bool
                    ) -> tuple[np.ndarray, list[str]] | None:
     """Per task, the scores of the best classical controller of one kind: ``((runs, tasks), names)``.
@@ -89,7 +84,7 @@ def best_classical(tasks: Sequence[Task], per_task: Mapping[str, Any], privilege
     for t in tasks:
         agents = per_task[t.name]["agents"]
         kind = [c for c in t.controllers if c in agents
-                and (_reads(c) != "observation") == privileged]
+                and (reads_of(c) != "observation") == privileged]
         if not kind:
             return None
         best = max(kind, key=lambda c: (float(np.mean(agents[c]["scores"])), -kind.index(c)))
@@ -176,7 +171,7 @@ def aggregate_results(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]
                    "test_env_id": t.test_env_id, "test_kwargs": dict(t.test_kwargs),
                    "eval_seed": t.eval_seed, "episodes": t.episodes,
                    "normalize": getattr(t.normalize, "__qualname__", str(t.normalize)),
-                   "references": {c: _reads(c) for c in t.controllers}}
+                   "references": {c: reads_of(c) for c in t.controllers}}
                   for t in tasks],
         "seeds": seeds,
         "budgets": dict(budgets),
