@@ -75,6 +75,7 @@ def run_benchmark(
     max_jobs: int | None = None,
     reps: int = 2000,
     progress: bool = False,
+    curves: bool = True,
 ) -> dict[str, Any] | None:
     """Run every job (or the missing ones), then score, aggregate and write the page.
 
@@ -93,6 +94,8 @@ def run_benchmark(
         max_jobs: Run at most this many missing jobs, then stop (a slice of the grid).
         reps: Bootstrap replicates.
         progress: Progress bar over the jobs.
+        curves: Evaluate every learned run's checkpoints (the learning curves); with
+            False only the final models (about a quarter of a PPO job's time less).
 
     Returns:
         The results dictionary, or ``None`` if jobs remain (``max_jobs``).
@@ -114,7 +117,7 @@ def run_benchmark(
     for a in learned:  # a missing extra fails here, not in every job
         check_algo_available(a)
     budgets = {a: int((budgets or {}).get(a) or default_budget(a)) for a in learned}
-    specs = job_specs(tasks, agents, seeds, budgets, runs)
+    specs = job_specs(tasks, agents, seeds, budgets, runs, curves=curves)
     jobs_dir = out / "jobs"
     done = _load_done(jobs_dir, specs) if resume else {}
     todo = [i for i in range(len(specs)) if i not in done]
@@ -182,6 +185,9 @@ def build_parser():
                    help=f"evaluation episodes per run (default {DEFAULT_EPISODES})")
     p.add_argument("--budget", default=None,
                    help="training steps per algorithm, e.g. ppo=200000,sac=50000 (default: the yml's)")
+    p.add_argument("--curves", action=argparse.BooleanOptionalAction, default=True,
+                   help="evaluate each learned run's log-spaced checkpoints, the learning curves "
+                   "(default); --no-curves evaluates only the final models")
     p.add_argument("--backend", default="local", help="local (processes, default) or ray")
     p.add_argument("--address", default=None, help="Ray cluster: auto or HOST:PORT (default: a local Ray)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all CPUs)")
@@ -248,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
             seeds=v.integer_at_least("--seeds", args.seeds, 1), budgets=parse_budget(args.budget),
             runs=args.runs, backend=args.backend, address=args.address, workers=workers,
             resume=args.resume, max_jobs=args.max_jobs, reps=args.reps,
-            progress=not args.no_progress and sys.stderr.isatty(),
+            progress=not args.no_progress and sys.stderr.isatty(), curves=args.curves,
         )
     except ValueError as exc:
         print(f"agents.benchmark: error: {exc}", file=sys.stderr)

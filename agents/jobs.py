@@ -296,13 +296,14 @@ def _metrics(res) -> dict[str, Any]:
 def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
             train_kwargs: Mapping[str, Any], test_env_id: str, test_kwargs: Mapping[str, Any],
             eval_seed: int, episodes: int, budget: int | None, options: Mapping[str, Any],
-            run_dir: str | None) -> dict[str, Any]:
+            run_dir: str | None, curves: bool = True) -> dict[str, Any]:
     """One job: train (learned agents) and evaluate on the test env's held-out seeds.
 
     A learned agent saves a checkpoint at each log-spaced budget below ``budget``
     (:func:`agents.curves.log_budgets` from ``CURVE_FIRST``); each checkpoint and the
     final model are evaluated in the closed loop on the same held-out seeds, which makes
-    the run's learning curve. Classical controllers are built by
+    the run's learning curve. With ``curves=False`` only the final model is (the curve
+    is its one point). Classical controllers are built by
     :func:`agents.evaluate.parse_agent`, so the privileged ones get the env they read.
 
     Returns:
@@ -324,7 +325,7 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
         out = Path(run_dir)
         if out.exists():
             shutil.rmtree(out)  # a run killed mid-training restarts from scratch: same result
-        marks = log_budgets(budget, first=min(CURVE_FIRST, budget))[:-1]
+        marks = log_budgets(budget, first=min(CURVE_FIRST, budget))[:-1] if curves else []
         res = train(agent, env_id=train_env_id, env_kwargs=dict(train_kwargs), out=out, seed=run,
                     timesteps=budget, progress_bar=False, tensorboard=False,
                     extra_callbacks=[curve_callback(marks, out / "curve")] if marks else None)
@@ -374,11 +375,14 @@ def _finite(obj):
 
 
 def job_specs(tasks: Sequence[Task], agents: Sequence[str], seeds: int,
-              budgets: Mapping[str, int], runs_dir: Path) -> list[dict[str, Any]]:
+              budgets: Mapping[str, int], runs_dir: Path,
+              curves: bool = True) -> list[dict[str, Any]]:
     """Every (task, agent, run) job as the keyword arguments of :func:`run_job`.
 
     The classical references of each task (its ``controllers``) are always included:
-    the score needs them.
+    the score needs them. ``curves=False`` (learned jobs evaluate only their final
+    model) enters a learned spec as ``"curves": False``; the default leaves the key out,
+    so the specs, and the hashes ``--resume`` matches, of runs with curves stay as they were.
     """
     specs = []
     for t in tasks:
@@ -394,6 +398,8 @@ def job_specs(tasks: Sequence[Task], agents: Sequence[str], seeds: int,
                     budget=budgets[a] if kind == "learned" else None,
                     options=dict(t.controller_options.get(a, {})),
                     run_dir=str(runs_dir / t.name / a / f"seed{r}") if kind == "learned" else None))
+                if kind == "learned" and not curves:
+                    specs[-1]["curves"] = False
     return specs
 
 

@@ -3,12 +3,19 @@
 Runs ``benchmarks/bench_env.py`` (short settings) alternately from checkout A and
 checkout B, ``--rounds`` times each (A, B, A, B, ...: both see the same load), each run
 in its own process with that checkout first on ``PYTHONPATH`` and as working directory.
-Prints, per figure, the best over rounds of each checkout's best rate and B / A; also
-the best "x kernel" ratio (the env's rate over the raw kernel's, timed right before it
-in the same process), which cancels most of a shared machine's load.
+Prints, per figure, each checkout's median rate over rounds, and the round-paired ratio
+B / A (round r's B over round r's A, which saw the same load) as its median with the
+interquartile range over rounds; also each checkout's median "x kernel" ratio (the env's
+rate over the raw kernel's, timed right before it in the same process), which cancels
+most of a shared machine's load.
 
-Usage: python benchmarks/bench_env_compare.py A_DIR B_DIR [--rounds 3] [--repeats 3]
-       [--sizes 16 1024] [--batch-repeats 3] [--log FILE]
+With ``--no-aslr`` every run goes through ``setarch -R``: address-space randomisation
+off, so each process gets the same memory layout. The 1024-env figure moved by +-25 %
+between rounds of the same code with ASLR on (the layout of the large state arrays
+against the cache), far above a 5 % budget.
+
+Usage: python benchmarks/bench_env_compare.py A_DIR B_DIR [--rounds 5] [--repeats 3]
+       [--sizes 16 1024] [--batch-repeats 3] [--no-aslr] [--log FILE]
 """
 
 from __future__ import annotations
@@ -16,6 +23,8 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -30,7 +39,8 @@ FIGURES = {
 def run_once(checkout: Path, args) -> str:
     """One bench_env.py run from ``checkout``: its stdout."""
     env = dict(os.environ, PYTHONPATH=str(checkout))
-    cmd = [sys.executable, "benchmarks/bench_env.py", "--no-compile", "--repeats",
+    prefix = ["setarch", os.uname().machine, "-R"] if args.no_aslr else []
+    cmd = [*prefix, sys.executable, "benchmarks/bench_env.py", "--no-compile", "--repeats",
            str(args.repeats), "--num-envs", "16", "--sizes", *map(str, args.sizes),
            "--batch-repeats", str(args.batch_repeats)]
     return subprocess.run(cmd, cwd=checkout, env=env, capture_output=True, text=True,
@@ -58,12 +68,22 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("a", type=Path, help="checkout A (before)")
     ap.add_argument("b", type=Path, help="checkout B (after)")
-    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--sizes", type=int, nargs="+", default=[16, 1024])
     ap.add_argument("--batch-repeats", type=int, default=3)
+    ap.add_argument("--no-aslr", action="store_true",
+                    help="run each process under setarch -R (same memory layout every run)")
     ap.add_argument("--log", type=Path, default=None, help="append every run's output here")
     args = ap.parse_args()
+    for name in ("rounds", "repeats", "batch_repeats"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name.replace('_', '-')} is {getattr(args, name)}; expected >= 1")
+    for path in (args.a, args.b):
+        if not (path / "benchmarks" / "bench_env.py").is_file():
+            ap.error(f"checkout {path} has no benchmarks/bench_env.py; expected a gear_env checkout")
+    if args.no_aslr and shutil.which("setarch") is None:
+        ap.error("--no-aslr needs setarch (util-linux), which is not on PATH")
     runs: dict[str, list[dict]] = {"A": [], "B": []}
     loads = []
     for r in range(args.rounds):
@@ -77,16 +97,22 @@ def main() -> None:
             print(f"round {r} {tag} done (load {loads[-1]:.1f})", file=sys.stderr, flush=True)
     names = [k for k in runs["A"][0] if all(k in x for x in runs["A"] + runs["B"])]
     print(f"bench_env.py, A = {args.a}, B = {args.b}; {args.rounds} interleaved rounds, "
-          f"best of rounds; load average {min(loads):.1f} - {max(loads):.1f}")
-    print(f"{'figure':44}{'A best':>12}{'B best':>12}{'B/A':>7}{'A ratio':>9}{'B ratio':>9}")
+          f"ASLR {'off' if args.no_aslr else 'on'}; load average "
+          f"{min(loads):.1f} - {max(loads):.1f}")
+    print(f"{'figure':44}{'A median':>11}{'B median':>11}{'B/A median':>11}"
+          f"{'B/A IQR':>15}{'A ratio':>9}{'B ratio':>9}")
     for k in names:
-        a = max(x[k][0] for x in runs["A"])
-        b = max(x[k][0] for x in runs["B"])
-        ra = max(x[k][1] for x in runs["A"])
-        rb = max(x[k][1] for x in runs["B"])
-        print(f"{k:44}{a:12,.0f}{b:12,.0f}{b / a:7.3f}{ra:9.2f}{rb:9.2f}")
-    print("ratio: x kernel (single / 16-env rows) or SIMD/scalar core (env-steps/s rows)")
-
+        a = statistics.median(x[k][0] for x in runs["A"])
+        b = statistics.median(x[k][0] for x in runs["B"])
+        paired = sorted(xb[k][0] / xa[k][0] for xa, xb in zip(runs["A"], runs["B"]))
+        q1, _, q3 = (statistics.quantiles(paired, n=4, method="inclusive")
+                     if len(paired) > 1 else (paired[0],) * 3)
+        ra = statistics.median(x[k][1] for x in runs["A"])
+        rb = statistics.median(x[k][1] for x in runs["B"])
+        print(f"{k:44}{a:11,.0f}{b:11,.0f}{statistics.median(paired):11.3f}"
+              f"{f'{q1:.3f} - {q3:.3f}':>15}{ra:9.2f}{rb:9.2f}")
+    print("B/A: round r's B over round r's A; ratio: x kernel (single / 16-env rows) or "
+          "SIMD/scalar core (env-steps/s rows), medians over rounds")
 
 if __name__ == "__main__":
     main()
