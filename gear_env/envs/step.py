@@ -626,14 +626,20 @@ def step_parallel(run, do_pre, kpi_on, cfg, st, noise, out, work):
     n = run.shape[0]
     pre = sio.pre_io(st, noise, out, work)
     post = sio.post_io(st, out, work)
-    kern = sio.kernel_io(st, out, work)
     if kpi_on:
+        kern = sio.kernel_io(st, out, work)
         for i in prange(n):
             if run[i]:
                 _step_env(i, do_pre, kpi_on, cfg, pre, post, kern)
         return _count_status(run, do_pre, out.status)
-    tabs = cfg.tabs
-    traj, blocks = _simd_blocks(run, st.tab_index, tabs.shape[0], cfg.reward_mode == 1)
+    # The kernel's arrays as locals of this function, not fields of a `KernelIO` read in
+    # the loop body: read there they cost 11 % of a step at 1024 envs on 1 thread
+    # (252k against 284k env-steps/s, ASLR off, benchmarks/bench_env_compare.py); as
+    # locals the step is as fast as before the named tuples (283k).
+    tabs, n_steps = cfg.tabs, cfg.n_steps
+    x, y, coef, tab_index = st.x, st.y, st.coef, st.tab_index
+    omegas, om_steps, pts, ypts = out.omegas, out.om_steps, work.pts, work.ypts
+    traj, blocks = _simd_blocks(run, tab_index, tabs.shape[0], cfg.reward_mode == 1)
     for b in prange(blocks.shape[0]):
         start = blocks[b, 0]
         lanes = np.empty(dyn.LANES, dtype=np.int64)
@@ -648,8 +654,8 @@ def step_parallel(run, do_pre, kpi_on, cfg, st, noise, out, work):
                 n_live += 1
         if n_live == 0:
             continue
-        _advance_block(lanes[:n_live], kern.x, kern.y, kern.omegas, kern.om_steps, kern.coef,
-                       tabs, kern.tab_index, cfg.n_steps, kern.pts, kern.ypts)
+        _advance_block(lanes[:n_live], x, y, omegas, om_steps, coef, tabs, tab_index, n_steps,
+                       pts, ypts)
         for q in range(n_live):
             tr = lanes[q]
             if tr & 1 == 0:
