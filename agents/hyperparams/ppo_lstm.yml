@@ -16,6 +16,9 @@
 # Throughput, learn() wall time on gear_env/Sensing-train-small-v1, 2 cores shared with a
 # running benchmark (load 4.0-4.3 by uptime): 3,200 env-steps/s over 49,152 steps, PPO's
 # entry 3,430 in the same conditions just before; 3,000-5,400 over 20,480 steps (4 runs).
+# At the full budget in a benchmark job (one numba and one torch thread, load 1-2):
+# 1,003,520 steps in 110-132 s of training, 7,600-9,100 env-steps/s (5 seeds on
+# Sensing-train-small-v1, docs/results/recurrent/timing.json).
 # Without the critic's LSTM (enable_critic_lstm=False) it measured ~2x faster.
 gear_env/HelicalGear-v0: &gear
   n_envs: 128
