@@ -135,6 +135,7 @@ def run_benchmark(
           f"on {backend}" + (f" at {address}" if address else ""), file=sys.stderr, flush=True)
     parallel.run_jobs(run_job, [specs[i] for i in todo], backend=backend, address=address,
                       workers=workers, progress=progress, desc="benchmark jobs", on_result=finished)
+    calls = _log_call(out, time.perf_counter() - t0, len(todo), backend, workers, resume)
     if len(done) < len(specs):
         print(f"[benchmark] {len(done)} of {len(specs)} jobs done; rerun with --resume to continue",
               file=sys.stderr)
@@ -144,13 +145,31 @@ def run_benchmark(
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / "results.json", results)
     timing = {"wall_seconds_this_call": round(time.perf_counter() - t0, 1),
-              "backend": backend, "jobs": {job_key(r): r["seconds"] for r in records},
+              "wall_seconds_all_calls": round(sum(c["wall_seconds"] for c in calls), 1),
+              "calls": calls, "backend": backend, "jobs": {job_key(r): r["seconds"] for r in records},
               "machine": {"python": platform.python_version(), "cpus": parallel.default_workers(),
                           "platform": platform.platform()}}
     _write_json(out / "timing.json", timing)
     write_figures(out, results)
     write_results_md(out, results, timing)
     return results
+
+
+def _log_call(out: Path, seconds: float, n_jobs: int, backend: str, workers: int | None,
+              resume: bool) -> list[dict[str, Any]]:
+    """Append this call (its jobs' wall time) to ``out/calls.json``; return every call.
+
+    A grid run in slices (``--max-jobs``) or resumed after a kill is several calls:
+    ``timing.json`` sums them, so its wall time is the whole grid's, not the last call's.
+    A call without ``resume`` reruns every job and starts the list again.
+    """
+    path = out / "calls.json"
+    calls = json.loads(path.read_text()) if resume and path.is_file() else []
+    calls.append({"finished": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "wall_seconds": round(seconds, 1),
+                  "jobs_run": n_jobs, "backend": backend, "workers": workers})
+    out.mkdir(parents=True, exist_ok=True)
+    _write_json(path, calls)
+    return calls
 
 
 def _split(text: str | None) -> list[str]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -130,6 +131,14 @@ def test_a_job_count_limit_stops_and_resume_finishes(tmp_path):
     resumed = bm.run_benchmark(tmp_path / "a", resume=True, **kw)
     whole = bm.run_benchmark(tmp_path / "b", **kw)
     assert resumed == whole
+    # timing.json counts the wall time of both calls, the slice and the resume.
+    timing = json.loads((tmp_path / "a" / "timing.json").read_text())
+    assert [c["jobs_run"] for c in timing["calls"]] == [3, len(timing["jobs"]) - 3]
+    assert timing["wall_seconds_all_calls"] == pytest.approx(
+        sum(c["wall_seconds"] for c in timing["calls"]), abs=0.11)
+    assert timing["wall_seconds_all_calls"] > timing["wall_seconds_this_call"] > 0
+    assert [c["jobs_run"] for c in json.loads((tmp_path / "b" / "timing.json").read_text())["calls"]] \
+        == [len(timing["jobs"])]
     assert (tmp_path / "a" / "results.json").read_bytes() == (tmp_path / "b" / "results.json").read_bytes()
     md = (tmp_path / "a" / "RESULTS.md").read_text()
     assert "| static-detuning | 2 |" in md and (tmp_path / "a" / "aggregate.png").is_file()

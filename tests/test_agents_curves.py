@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from agents.curves import aggregate_curves, checkpoints, log_budgets
@@ -49,3 +51,25 @@ def test_aggregate_curves_iqm_of_known_scores():
             for s in (0.0, 1.0, 1.0, 2.0)]
     c = aggregate_curves(recs, reps=50)["ppo"]
     assert c["budgets"] == [12] and c["iqm"] == [pytest.approx(1.0)]  # middle 50 %: 1, 1
+
+
+def test_no_curves_evaluates_only_the_final_model_and_keeps_the_default_specs(tmp_path):
+    """``--no-curves``: no checkpoints, a one-point curve; specs with curves hash as before."""
+    from agents import benchmark, jobs
+    from gear_env import suite
+
+    split = suite.get("gear_env/Fixed-test-small-v1")
+    task = jobs.Task("Fixed-small", "gear_env/Fixed-train-small-v1", {}, split.id, {},
+                     eval_seed=split.eval_seed, episodes=1, normalize=jobs.suite_score(split.id),
+                     controllers=("no-control",))
+    specs = jobs.job_specs([task], ["ppo"], 1, {"ppo": 20_480}, tmp_path / "runs")
+    assert all("curves" not in s for s in specs)  # the hashes --resume matches are unchanged
+    lean = jobs.job_specs([task], ["ppo"], 1, {"ppo": 20_480}, tmp_path / "runs", curves=False)
+    assert [s.get("curves") for s in lean] == [False, None]  # the learned job only
+    assert benchmark.main(["--out", str(tmp_path / "out"), "--runs", str(tmp_path / "runs"),
+                           "--tasks", "Fixed-test-small", "--agents", "ppo", "--seeds", "1",
+                           "--budget", "ppo=8192", "--episodes", "1", "--no-curves",
+                           "--workers", "1", "--reps", "100", "--no-progress"]) == 0
+    assert checkpoints(tmp_path / "runs" / "Fixed-test-small-v1" / "ppo" / "seed0") == []
+    res = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert [[p["steps"] for p in r["points"]] for r in res["curves"]["runs"]] == [[8_192]]  # two 4,096-step rollouts
