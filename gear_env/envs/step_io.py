@@ -1,15 +1,17 @@
 """What each per-env phase of the step core reads and writes, out of its five inputs.
 
 `step.step_serial`, `step.step_parallel_scalar` and `step.step_parallel` take the named
-tuples `step.StepConfig`, `StepState`, `NoiseStream`, `StepOut` and `StepWork` (`Core.run`
-builds them) and, once per call, take out of them the arrays of each per-env phase:
-`PreIO` for `step._step_pre`, `PostIO` for `step._step_post`, `KernelIO` for the kernel
-between them. A compiled call passes a tuple field by field (each array as its pointer,
-shape, strides, ...): with all five tuples a per-env call of `_step_pre` passed ~290
-values and cost ~360 ns (numba parallel loop, 1 thread), against ~170 ns for the
-separate arrays of the step core before the named tuples; with `PreIO`, ~140 values and
-~170 ns. Only which arrays a phase is handed changes: the same arrays, the same
-arithmetic, the same bits.
+tuples `step.StepConfig`, `StepState`, `NoiseStream`, `StepOut` and `StepWork`
+(`Core.run` builds them) and, once per call, take out of them the arrays of each per-env
+phase: `PreIO` for `step._step_pre`, `PostIO` for `step._step_post`, `KernelIO` for the
+kernel between them in `step._step_env` (the SIMD blocks of `step.step_parallel` take
+the kernel's arrays as local variables instead: read as tuple fields in that loop's body
+they cost 11 % of a step at 1024 envs). A compiled call passes a tuple field by field
+(each array as its pointer, shape, strides, ...): with all five tuples a per-env call of
+`_step_pre` passed ~290 values and cost ~360 ns (numba parallel loop, 1 thread), against
+~170 ns for the separate arrays of the step core before the named tuples; with `PreIO`,
+~140 values and ~170 ns. Only which arrays a phase is handed changes: the same arrays,
+the same arithmetic, the same bits.
 
 The builders are inlined (numba IR, ``inline="always"``) into the step loops: a parallel
 loop passes a named tuple to its body field by field and rebuilds it there from the
