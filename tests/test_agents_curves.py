@@ -72,4 +72,5 @@ def test_no_curves_evaluates_only_the_final_model_and_keeps_the_default_specs(tm
                            "--workers", "1", "--reps", "100", "--no-progress"]) == 0
     assert checkpoints(tmp_path / "runs" / "Fixed-test-small-v1" / "ppo" / "seed0") == []
     res = json.loads((tmp_path / "out" / "results.json").read_text())
-    assert [[p["steps"] for p in r["points"]] for r in res["curves"]["runs"]] == [[8_192]]  # two 4,096-step rollouts
+    # one point, the final model after two 4,096-step rollouts
+    assert [[p["steps"] for p in r["points"]] for r in res["curves"]["runs"]] == [[8_192]]
