@@ -174,8 +174,11 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION
     ``normalized_score`` of the test split, clipped to ``SCORE_CLIP``. In v1, 0 is no
     control and 1 the split's privileged ceiling (``Split.ceiling``); the references run
     beside the learned agents are no-control, random, the observation-only baselines
-    ``agents.suite_reference.V1_BASELINES`` and that ceiling. In v0, 1 is the best classical controller of
-    ``gear_env/suite_reference.json``.
+    ``agents.suite_reference.V1_BASELINES`` and that ceiling. In v0, 1 is the best classical
+    controller of ``gear_env/suite_reference.json``; the references are no-control,
+    random, static-detuning, the same observation-only baselines (so that a learned agent
+    meets the best constant, which regularises most v0 splits) and, on Damping,
+    max-damping.
     """
     from agents.suite_reference import V1_BASELINES
     from gear_env import suite
@@ -190,7 +193,9 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION
             if version == 1:
                 ctl = ("no-control", "random", *V1_BASELINES, test.ceiling)
             else:
-                ctl = ("no-control", "random", "static-detuning", "delayed-feedback")
+                # v0's own best classical (static-detuning, privileged: it reads the
+                # model's chaos map) beside the same observation-only baselines as v1.
+                ctl = ("no-control", "random", "static-detuning", *V1_BASELINES)
                 if mode == "damping":
                     ctl = (*ctl, "max-damping")
             label = test.id.split("/")[-1] if version == 1 else f"{name}-{test.split}"
