@@ -7,7 +7,9 @@
 # (1M env-steps). Throughput: benchmarks/bench_training.py measures this entry against
 # the one before it (16 envs, 128-step rollouts, 10 epochs of 256, tanh, the Python
 # reward wrapper) in the same run: 6.7x and 8.1x faster in two runs at load 14-18 on
-# 2 cores, 7.2x (30,900 env-steps/s) at load ~1. Learning: 1.0, 0.8, 0.8 closed-loop regular at 102,400 steps and 0.9, 0.9,
+# 2 cores, 7.2x (30,900 env-steps/s) at load ~1, and 6.8x (40,300 env-steps/s, the old
+# entry 5,950) at load 0.6 after the step core's SIMD fix; 2 torch threads instead of 1:
+# +2-3 %. Learning: 1.0, 0.8, 0.8 closed-loop regular at 102,400 steps and 0.9, 0.9,
 # 1.0 at 200,704 (3 seeds) on the noise-free chaotic window of
 # tests/test_agents_training.py, where the old entry scored 0.9 once (24,576 steps).
 gear_env/HelicalGear-v0: &gear
