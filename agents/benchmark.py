@@ -135,8 +135,8 @@ def run_benchmark(
           f"on {backend}" + (f" at {address}" if address else ""), file=sys.stderr, flush=True)
     parallel.run_jobs(run_job, [specs[i] for i in todo], backend=backend, address=address,
                       workers=workers, progress=progress, desc="benchmark jobs", on_result=finished)
-    calls = _log_call(out, time.perf_counter() - t0, len(todo), backend, workers, resume)
     if len(done) < len(specs):
+        _log_call(out, time.perf_counter() - t0, len(todo), backend, workers, resume)
         print(f"[benchmark] {len(done)} of {len(specs)} jobs done; rerun with --resume to continue",
               file=sys.stderr)
         return None
@@ -144,7 +144,9 @@ def run_benchmark(
     results = aggregate_results(tasks, records, seeds=seeds, budgets=budgets, reps=reps)
     out.mkdir(parents=True, exist_ok=True)
     _write_json(out / "results.json", results)
-    timing = {"wall_seconds_this_call": round(time.perf_counter() - t0, 1),
+    wall = time.perf_counter() - t0  # this call's jobs and its scoring
+    calls = _log_call(out, wall, len(todo), backend, workers, resume)
+    timing = {"wall_seconds_this_call": round(wall, 1),
               "wall_seconds_all_calls": round(sum(c["wall_seconds"] for c in calls), 1),
               "calls": calls, "backend": backend, "jobs": {job_key(r): r["seconds"] for r in records},
               "machine": {"python": platform.python_version(), "cpus": parallel.default_workers(),
