@@ -255,10 +255,11 @@ def _answer_lines(results: Mapping[str, Any]) -> list[str]:
         o, pv = r.get("observation"), r.get("privileged")
         cells = [r["task"], r["agent"], _ci(r["iqm"], r["iqm_ci"])]
         for ref in (o, pv):
-            name = ("none beats no control" if ref and ref["name"] == "no-control"
-                    else f"`{ref['name']}`" if ref else "")
-            cells += ([f"{name} ({ref['mean_score']:.2f})", _ci(ref["probability"], ref["ci"])]
-                      if ref else ["—", "—"])
+            if ref is None:
+                cells += ["—", "—"]
+                continue
+            name = "none beats no control" if ref["name"] == "no-control" else f"`{ref['name']}`"
+            cells += [f"{name} ({ref['mean_score']:.2f})", _ci(ref["probability"], ref["ci"])]
         cells.append(f"**{r['verdict']}**" if "verdict" in r else "—")
         lines.append("| " + " | ".join(cells) + " |")
     return [*lines, ""]

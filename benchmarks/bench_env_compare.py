@@ -104,7 +104,7 @@ def main() -> None:
     for k in names:
         a = statistics.median(x[k][0] for x in runs["A"])
         b = statistics.median(x[k][0] for x in runs["B"])
-        paired = sorted(xb[k][0] / xa[k][0] for xa, xb in zip(runs["A"], runs["B"], strict=True))
+        paired = [xb[k][0] / xa[k][0] for xa, xb in zip(runs["A"], runs["B"], strict=True)]
         q1, _, q3 = (statistics.quantiles(paired, n=4, method="inclusive")
                      if len(paired) > 1 else (paired[0],) * 3)
         ra = statistics.median(x[k][1] for x in runs["A"])
