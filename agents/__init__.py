@@ -1,19 +1,38 @@
-"""Baselines for ``gear_env/HelicalGear-v0``: classical controllers, SB3 training, evaluation.
+"""Agents for ``gear_env``: classical controllers, SB3 training, the closed-loop judge, the benchmark.
 
-- :mod:`agents.controllers`: no-control, random, constant, max-damping and
-  delayed-feedback (``observation``: they read the observation only), static-detuning
-  and ogy (``privileged``: they read the model, OGY the true state too), each with SB3's
-  ``predict`` protocol and a ``reads`` attribute.
-- :mod:`agents.envs`: env ids, seeds, ``--env-kwargs`` parsing, ``make_env``.
-- :mod:`agents.training`: ``train(algo, ...)``, the whole of ``train.py``.
-- :mod:`agents.evaluate`: ``evaluate(agent, ...)`` and ``python -m agents.evaluate``.
-- :mod:`agents.benchmark`: ``python -m agents.benchmark --out docs/results``, over
-  :mod:`agents.jobs` (the grid of jobs) and :mod:`agents.report` (the results page).
+The subpackages are layers; each imports only the layers below it (``LAYERS``, checked by
+``tests/test_layout.py``, no import circle, deferred imports included):
 
-Importing ``agents`` is cheap: torch and stable-baselines3 load only when training or
-loading a model.
+- :mod:`agents.envs` (bottom): env ids, seeds, ``--env-kwargs`` parsing, ``make_env``;
+- :mod:`agents.evaluation`: the closed-loop judge (``judge``), the KPIs (``kpis``) and
+  ``evaluate`` over many seeds (``scores``), for any agent with SB3's ``predict`` or a
+  plain callable ``obs -> action``;
+- :mod:`agents.controllers` (the classical controllers, each with a ``reads``
+  attribute; the observation-only ones that tune call the judge) and
+  :mod:`agents.learning` (``train(algo, ...)``, the whole of ``train.py``; rewards; the
+  zoo ymls): side by side, neither imports the other;
+- :mod:`agents.evaluate`: agents by name (``parse_agent``: a controller or ``sb3:DIR``,
+  ``SB3Agent``) and ``python -m agents.evaluate``;
+- :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over
+  ``jobs`` (the grid of jobs), ``report`` (the results page), ``stats``, ``curves``,
+  ``feasibility`` and ``suite_reference``. ``agents.feasibility`` and
+  ``agents.suite_reference`` are the aliases of their two CLIs.
+
+Importing ``agents`` is cheap: numba, torch and stable-baselines3 load only when an
+episode runs, a model is trained or one is loaded.
 """
 
 from agents.controllers import CONTROLLER_NAMES, EnvInfo, make_controller
 
-__all__ = ["CONTROLLER_NAMES", "EnvInfo", "make_controller"]
+#: The layers of ``agents``, bottom first: a module imports only from its own layer or
+#: the layers before it; the packages of one layer do not import each other.
+LAYERS = (
+    ("agents.envs",),
+    ("agents.evaluation",),
+    ("agents.controllers", "agents.learning"),
+    ("agents.evaluate",),
+    ("agents.benchmark",),
+    ("agents", "agents.feasibility", "agents.suite_reference"),
+)
+
+__all__ = ["CONTROLLER_NAMES", "LAYERS", "EnvInfo", "make_controller"]

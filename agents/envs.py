@@ -8,9 +8,12 @@ code 2.
 from __future__ import annotations
 
 import ast
+import importlib
 import inspect
 from collections.abc import Iterable, Mapping
 from typing import Any
+
+import gymnasium as gym
 
 DEFAULT_ENV_ID = "gear_env/HelicalGear-v0"
 ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm")
@@ -66,8 +69,6 @@ def parse_env_kwargs(items: Iterable[str] | None) -> dict[str, Any]:
 
 def check_env_id(env_id: str) -> str:
     """Return ``env_id`` if Gymnasium knows it (after importing ``gear_env``), else raise."""
-    import gymnasium as gym
-
     import gear_env  # noqa: F401  (registers gear_env/HelicalGear-v0)
 
     try:
@@ -81,14 +82,11 @@ def check_env_id(env_id: str) -> str:
 
 def env_class(env_id: str) -> type:
     """The class that ``gym.make(env_id)`` instantiates."""
-    import gymnasium as gym
-
     spec = gym.spec(check_env_id(env_id))
     entry = spec.entry_point
     if callable(entry):
         return entry
     module, _, name = str(entry).partition(":")
-    import importlib
 
     return getattr(importlib.import_module(module), name)
 
@@ -122,8 +120,6 @@ def make_env(env_id: str = DEFAULT_ENV_ID, env_kwargs: Mapping[str, Any] | None 
     Returns:
         The wrapped env.
     """
-    import gymnasium as gym
-
     kwargs = check_env_kwargs(env_id, env_kwargs or {})
     try:
         return gym.make(env_id, **kwargs, **extra)

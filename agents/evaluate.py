@@ -1,4 +1,4 @@
-"""One evaluation protocol for trained models and classical controllers alike.
+"""Agents by name and ``python -m agents.evaluate``: one evaluation protocol for all.
 
     python -m agents.evaluate --agent {no-control,random,static-detuning,max-damping,
         delayed-feedback,best-constant,ogy-delay,extremum-seeking,ogy,ogy-saturated,lqr,
@@ -6,49 +6,56 @@
         --env gear_env/HelicalGear-v0 [--env-kwargs omega0=1.2 variance=0.00522 ...]
         [--agent-kwargs grid=11 ...] --episodes N --seed S [--json] [--plot out.png]
 
+This module sits above the controllers and the learning layer: :func:`parse_agent`
+turns a name into an agent (every controller of ``agents.controllers``, or a trained
+model through :class:`SB3Agent`), and the CLI scores it with
+:func:`agents.evaluation.scores.evaluate` (the many-seed score over the closed-loop
+judge, :mod:`agents.evaluation.judge`). Code that already holds an agent, a controller
+or a plain callable ``obs -> action`` calls ``agents.evaluation.scores.evaluate``
+directly.
+
 ``ogy``, ``ogy-saturated``, ``lqr`` and ``oracle`` are privileged ceilings
 (``agents.controllers.ceilings``): they read the env's true 14-state, and the oracle the episode's
 true plant.
 
-Episode i is ``env.reset(seed=S + i)``, so an evaluation is deterministic for its seed;
-the default seed (``agents.envs.HELD_OUT_SEED``) is far from every training seed.
-
-The closed-loop judge itself (one episode, its twin, its exponents and KPIs) is
-:mod:`agents.judge`.
-
-With ``--json`` the last line of stdout is one JSON object::
-
-    {"mean_return", "std_return", "regular_fraction", "mean_lyapunov",
-     "open_loop_regular_fraction", "mean_open_loop_lyapunov", "mean_effort",
-     "mean_dispersion", "mean_dte_rms", "mean_contact_loss", "mean_backside_impacts",
-     "mean_peak_mesh_force", "mean_dte_rms_change_pct", "mean_x13_1x_change_db",
-     "mean_x13_2x_change_db", "episodes", ...}
-
-``mean_lyapunov`` is the mean closed-loop exponent; ``mean_effort`` the mean of the
-env's ``info["effort"]`` over all steps, ``mean_dispersion`` that of
-``info["dispersion"]``.
+Episode i is ``env.reset(seed=S + i)``; the default seed is a suite id's ``eval_seed``,
+else ``agents.envs.HELD_OUT_SEED``. With ``--json`` the last line of stdout is one JSON
+object, ``EvaluationResult.to_dict()`` (see :mod:`agents.evaluation.scores`).
 """
 
 from __future__ import annotations
 
-import dataclasses
+import argparse
+import copy
 import json
-import math
 import os
 import pickle
 import re
 import sys
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.controllers import CONTROLLER_NAMES, PRIVILEGED_NAMES, EnvInfo, make_controller
-from agents.envs import DEFAULT_ENV_ID, HELD_OUT_SEED, RECURRENT_ALGOS, make_env, parse_env_kwargs
-from agents.judge import Episode, run_episode
+from agents.envs import (
+    DEFAULT_ENV_ID,
+    HELD_OUT_SEED,
+    RECURRENT_ALGOS,
+    check_env_id,
+    make_env,
+    parse_env_kwargs,
+)
+from agents.evaluation.judge import Episode
+from agents.evaluation.scores import JSON_KEYS, EvaluationResult, evaluate
+from agents.learning.training import algo_class
 from gear_env import _validate as v
+from gear_env import dynamics as dyn
+from gear_env import suite
 from gear_env.analysis.plotting import pyplot, save_figure
+
+__all__ = ["MODEL_KEYS", "TUNED_ON_TRAIN", "EvaluationResult", "SB3Agent", "evaluate", "main",
+           "parse_agent", "plot_episode"]
 
 # Env keywords that define a model's observation and action; an ``sb3:DIR`` agent is
 # evaluated with its training values of these unless ``--env-kwargs`` says otherwise.
@@ -58,30 +65,6 @@ MODEL_KEYS = ("control", "history", "periods_per_step", "steps_per_period", "max
 # Observation-only baselines that tune on the train split of the env they are given.
 TUNED_ON_TRAIN = ("best-constant", "ogy-delay")
 
-JSON_KEYS = (
-    "mean_return",
-    "std_return",
-    "regular_fraction",
-    "mean_lyapunov",
-    "open_loop_regular_fraction",
-    "mean_open_loop_lyapunov",
-    "mean_effort",
-    "mean_dispersion",
-    "mean_dte_rms",
-    "mean_contact_loss",
-    "mean_backside_impacts",
-    "mean_peak_mesh_force",
-    "mean_dte_rms_change_pct",
-    "mean_x13_1x_change_db",
-    "mean_x13_2x_change_db",
-    "episodes",
-)
-KPI_KEYS = ("dte_rms", "contact_loss", "backside_impacts", "peak_mesh_force")
-# The engineering KPIs against no control on the same seed (agents.kpis): the paired
-# changes are top-level JSON keys (mean_<key>); all of them are under "engineering".
-ENGINEERING_KEYS = ("dte_rms_change_pct", "x13_1x_change_db", "x13_2x_change_db")
-ENGINEERING_ALL = (*ENGINEERING_KEYS, "dte_rms", "x13_1x", "x13_2x", "nc_dte_rms",
-                   "nc_x13_1x", "nc_x13_2x")
 
 
 class SB3Agent:
@@ -104,14 +87,12 @@ class SB3Agent:
 
     name = "sb3"
     # A torch policy: a stochastic draw is repeated for the closed-loop judge's twin from
-    # the same torch RNG state (agents.judge), and the twin shares the network
+    # the same torch RNG state (agents.evaluation.judge), and the twin shares the network
     # (for_twin): a feed-forward one as it is, a recurrent one with its own LSTM state.
     torch_policy = True
 
     def __init__(self, path: str | os.PathLike):
-        import yaml
-
-        from agents.training import algo_class
+        import yaml  # PyYAML comes with the `train` extra (SB3 runs), not with the env
 
         p = Path(path)
         zip_path = p if p.suffix == ".zip" else p / "model.zip"
@@ -183,8 +164,6 @@ class SB3Agent:
         """
         if not self.recurrent:
             return self
-        import copy
-
         return copy.copy(self)  # predict rebinds .lstm_state, never writes into it
 
     def describe(self) -> dict[str, Any]:
@@ -225,160 +204,8 @@ def parse_agent(spec: str, env, **options):
     return make_controller(spec, info, **{k: x for k, x in options.items() if k in allowed})
 
 
-def _mean_finite(values) -> float | None:
-    arr = np.array([x for x in values if x is not None], dtype=np.float64)
-    arr = arr[np.isfinite(arr)]
-    return float(arr.mean()) if arr.size else None
-
-
-@dataclasses.dataclass(frozen=True)
-class EvaluationResult:
-    """Scores of one agent over ``episodes`` seeded episodes.
-
-    Attributes:
-        mean_return: Mean undiscounted return.
-        std_return: Its standard deviation (population).
-        regular_fraction: Fraction of episodes with closed-loop λ < 0.
-        mean_lyapunov: Mean closed-loop λ over the episodes that did not diverge (None
-            if all did).
-        open_loop_regular_fraction: Fraction with open-loop λ < 0 (the replayed
-            actions; the protocol before the closed loop).
-        mean_open_loop_lyapunov: Mean open-loop λ.
-        mean_effort: Mean of the env's effort term over all steps.
-        mean_dispersion: Mean of the env's dispersion over all steps.
-        mean_kpis: Means over the episodes of the physical KPIs (None if none finite).
-        mean_engineering: Means over the episodes of the per-episode engineering KPIs
-            (``agents.kpis``: levels, no-control levels and the paired changes in % and
-            dB; None if none finite).
-        episodes: Number of episodes.
-        seed: Seed of the first episode.
-        agent: The agent's description.
-        per_episode: The episodes.
-    """
-
-    mean_return: float
-    std_return: float
-    regular_fraction: float
-    mean_lyapunov: float | None
-    open_loop_regular_fraction: float
-    mean_open_loop_lyapunov: float | None
-    mean_effort: float
-    mean_dispersion: float
-    mean_kpis: Mapping[str, float | None]
-    mean_engineering: Mapping[str, float | None]
-    episodes: int
-    seed: int
-    agent: Mapping[str, Any]
-    per_episode: tuple[Episode, ...] = dataclasses.field(repr=False)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON summary (``JSON_KEYS`` first, then seed, agent and per-episode λ)."""
-
-        def finite(x):
-            return None if x is None or not math.isfinite(x) else float(x)
-
-        out = {
-            "mean_return": self.mean_return,
-            "std_return": self.std_return,
-            "regular_fraction": self.regular_fraction,
-            "mean_lyapunov": self.mean_lyapunov,
-            "open_loop_regular_fraction": self.open_loop_regular_fraction,
-            "mean_open_loop_lyapunov": self.mean_open_loop_lyapunov,
-            "mean_effort": self.mean_effort,
-            "mean_dispersion": self.mean_dispersion,
-        }
-        for key in KPI_KEYS:
-            out[f"mean_{key}"] = self.mean_kpis[key]
-        for key in ENGINEERING_KEYS:
-            out[f"mean_{key}"] = self.mean_engineering[key]
-        out.update({
-            "episodes": self.episodes,
-            "seed": self.seed,
-            "agent": dict(self.agent),
-            "lyapunov": [finite(e.closed_loop_lyapunov) for e in self.per_episode],
-            "closed_loop_lyapunov": [finite(e.closed_loop_lyapunov) for e in self.per_episode],
-            "open_loop_lyapunov": [finite(e.open_loop_lyapunov) for e in self.per_episode],
-            "diverged": sum(e.diverged for e in self.per_episode),
-            "engineering": {k: self.mean_engineering[k] for k in ENGINEERING_ALL},
-            "per_episode_engineering": [{k: finite(e.engineering.get(k)) for k in
-                                         ENGINEERING_ALL} for e in self.per_episode],
-        })
-        return out
-
-
-def evaluate(
-    agent,
-    *,
-    env=None,
-    env_id: str = DEFAULT_ENV_ID,
-    env_kwargs: Mapping[str, Any] | None = None,
-    episodes: int = 10,
-    seed: int = HELD_OUT_SEED,
-    deterministic: bool = True,
-    progress: bool = False,
-) -> EvaluationResult:
-    """Score ``agent`` over ``episodes`` seeded episodes, in the closed loop.
-
-    ``evaluate(agent; env=None, env_id, env_kwargs, episodes=10, seed=HELD_OUT_SEED)
-    -> EvaluationResult``
-
-    Args:
-        agent: Anything with SB3's ``predict``; a controller name or ``sb3:DIR`` string
-            is built with :func:`parse_agent`.
-        env: An env to use; built from ``env_id`` and ``env_kwargs`` if None. It must
-            be a gear env (``env.unwrapped`` with ``get_state``/``set_state``).
-        env_id: Gymnasium id.
-        env_kwargs: Env keywords.
-        episodes: Number of episodes; episode i uses seed ``seed + i``.
-        seed: First seed (held out from training by default).
-        deterministic: Passed to ``predict``.
-        progress: Show a tqdm bar.
-
-    Returns:
-        The :class:`EvaluationResult`.
-    """
-    episodes = v.integer_at_least("episodes", episodes, 1)
-    seed = v.integer_at_least("seed", seed, 0)
-    own_env = env is None
-    if own_env:
-        env = make_env(env_id, env_kwargs)
-    if isinstance(agent, str):
-        agent = parse_agent(agent, env)
-    from tqdm.auto import tqdm
-
-    eps = []
-    for i in tqdm(range(episodes), desc="evaluate", disable=not progress, leave=False):
-        eps.append(run_episode(agent, env, seed + i, deterministic=deterministic))
-    if own_env:
-        env.close()
-    rets = np.array([e.ret for e in eps])
-    closed = [e.closed_loop_lyapunov for e in eps]
-    opened = [e.open_loop_lyapunov for e in eps]
-    describe = agent.describe() if hasattr(agent, "describe") else {"name": type(agent).__name__}
-    return EvaluationResult(
-        mean_return=float(rets.mean()),
-        std_return=float(rets.std()),
-        regular_fraction=float(np.mean([math.isfinite(x) and x < 0.0 for x in closed])),
-        mean_lyapunov=_mean_finite(closed),
-        open_loop_regular_fraction=float(np.mean([math.isfinite(x) and x < 0.0
-                                                  for x in opened])),
-        mean_open_loop_lyapunov=_mean_finite(opened),
-        mean_effort=float(np.mean([e.effort for e in eps])),
-        mean_dispersion=float(np.mean([e.dispersion for e in eps])),
-        mean_kpis={k: _mean_finite([e.kpis[k] for e in eps]) for k in KPI_KEYS},
-        mean_engineering={k: _mean_finite([e.engineering.get(k) for e in eps])
-                          for k in ENGINEERING_ALL},
-        episodes=episodes,
-        seed=seed,
-        agent=describe,
-        per_episode=tuple(eps),
-    )
-
-
 def _episode_history(x0, omegas, delta_xi, params, steps_per_period):
     """Dense x13 history and Poincaré points over the recorded periods (kernel calls)."""
-    from gear_env import dynamics as dyn
-
     n = int(steps_per_period)
     x = np.array(x0, dtype=np.float64)
     taus, xs, pts = [], [], []
@@ -442,8 +269,6 @@ def plot_episode(episode: Episode, params, steps_per_period: int, path, *, title
 
 def build_parser():
     """The ``python -m agents.evaluate`` argument parser."""
-    import argparse
-
     names = ", ".join(n for n in CONTROLLER_NAMES if n != "constant")
     p = argparse.ArgumentParser(
         prog="python -m agents.evaluate",
@@ -477,12 +302,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m agents.evaluate``."""
     args = build_parser().parse_args(argv)
     try:
-        from agents.envs import check_env_id
-
         check_env_id(args.env)
         env_kwargs = parse_env_kwargs(args.env_kwargs)
         if str(args.agent).startswith("sb3:"):
-            import torch
+            import torch  # optional (the `train` extra): only an sb3:DIR agent needs it
 
             # One observation at a time through a small network: torch's intra-op threads
             # only cost, most of all on a shared machine (a 64-unit LSTM step of ppo_lstm
@@ -492,8 +315,6 @@ def main(argv: list[str] | None = None) -> int:
             trained = SB3Agent(args.agent[4:]).config.get("env_kwargs") or {}
             env_kwargs = {**{k: x for k, x in trained.items() if k in MODEL_KEYS}, **env_kwargs}
         episodes = v.integer_at_least("--episodes", args.episodes, 1)
-        from gear_env import suite
-
         if args.seed is None:
             is_suite = args.env in {x.id for x in suite.SPLITS}
             args.seed = suite.get(args.env).eval_seed if is_suite else HELD_OUT_SEED

@@ -85,7 +85,7 @@ def bench_map(quick: bool, repeats: int) -> None:
 
 
 def _time_job(spec) -> float:
-    from agents.jobs import run_job
+    from agents.benchmark.jobs import run_job
 
     t = time.perf_counter()
     run_job(**spec)

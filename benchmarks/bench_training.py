@@ -7,7 +7,7 @@ One run measures, interleaved on the same machine state:
 - the raw native vector env (``HelicalGearVectorEnv.step`` with random actions, resets
   included) at the shipped PPO entry's ``n_envs``, with the training reward
   (``reward="lyapunov"``, whose twin doubles the kernel work) and without it;
-- PPO with the entry of ``agents/hyperparams/ppo.yml`` before issue 17 (16 envs,
+- PPO with the entry of ``agents/learning/hyperparams/ppo.yml`` before issue 17 (16 envs,
   128-step rollouts, 10 epochs of 256, the Python ``LyapunovReward`` wrapper): the
   baseline; and PPO with the shipped entry;
 - SAC with the entry before issue 17 on SB3 (4 envs, one gradient step per vector
@@ -38,8 +38,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-# The entries of agents/hyperparams/{ppo,sac}.yml before issue 17 (the baselines).
-SHAPING_WRAPPER = [{"agents.rewards.LyapunovReward": {"lyapunov_weight": 4.0, "effort_weight": 0.3}}]
+# The entries of agents/learning/hyperparams/{ppo,sac}.yml before issue 17 (the baselines).
+SHAPING_WRAPPER = [{"agents.learning.rewards.LyapunovReward": {"lyapunov_weight": 4.0, "effort_weight": 0.3}}]
 LEGACY = {
     "ppo": {"n_envs": 16, "policy": "MlpPolicy", "normalize": "dict(norm_obs=True, norm_reward=True)",
             "n_steps": 128, "batch_size": 256, "n_epochs": 10, "gamma": 0.95, "gae_lambda": 0.9,
@@ -78,7 +78,7 @@ def raw_env_rate(env_id: str, n: int, steps: int, **extra) -> float:
 
 
 def train_rate(algo: str, env_id: str, hyperparams: dict, steps: int, warmup: int, tmp: Path) -> dict:
-    from agents.training import train
+    from agents.learning.training import train
 
     hp = dict(hyperparams)
     n_envs = int(hp.pop("n_envs"))
@@ -91,7 +91,7 @@ def train_rate(algo: str, env_id: str, hyperparams: dict, steps: int, warmup: in
 
 
 def main() -> None:
-    from agents.training import load_hyperparams, sbx_available
+    from agents.learning.training import load_hyperparams, sbx_available
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--env", default="gear_env/Fixed-train-v0", help="suite task (train split)")

@@ -13,7 +13,7 @@ state. After every mesh period the separation d is measured over the 14 states,
 log(d/d0) is accumulated and the twin is pulled back to d0 along the separation
 (Benettin). The closed-loop exponent is Σ log(d/d0) / Σ 2π/Ω_k, per unit τ, over the
 whole episode (capture included). The twin is the official judge's,
-``agents.judge.ClosedLoopTwin`` (d0 = its ``CLOSED_LOOP_D0``).
+``agents.evaluation.judge.ClosedLoopTwin`` (d0 = its ``CLOSED_LOOP_D0``).
 
 Also reported per variance: capture rate and times (capture: the first step from which
 the state stays within OGY's radius of the orbit 32 steps in a row, the env's
@@ -53,7 +53,7 @@ def _capture_step(inside: np.ndarray) -> int | None:
 def run_closed_loop(env, info, seed: int, *, pre_steps: int = 0, **ogy) -> dict:
     """One OGY episode with its twin; returns the episode's figures."""
     from agents.controllers import OGY
-    from agents.judge import ClosedLoopTwin
+    from agents.evaluation.judge import ClosedLoopTwin
 
     u = env.unwrapped
     obs, _ = env.reset(seed=seed)

@@ -1,4 +1,4 @@
-"""Learning curves (agents.curves, made by agents.benchmark): budgets, checkpoints, points, IQM."""
+"""Learning curves (agents.benchmark.curves, made by agents.benchmark): budgets, checkpoints, points, IQM."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from agents.curves import aggregate_curves, checkpoints, log_budgets
+from agents.benchmark.curves import aggregate_curves, checkpoints, log_budgets
 
 
 def test_log_budgets_are_one_and_three_per_decade_and_end_at_the_total():

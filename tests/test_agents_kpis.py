@@ -1,4 +1,4 @@
-"""Engineering KPIs (agents.kpis): known answers, the exact replay, and agents.evaluate's keys."""
+"""Engineering KPIs (agents.evaluation.kpis): known answers, the exact replay, and agents.evaluate's keys."""
 
 import math
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import gear_env  # noqa: F401  (registers the env)
-from agents import kpis
+from agents.evaluation import kpis
 from agents.evaluate import ENGINEERING_ALL, JSON_KEYS, evaluate
 
 FAST = {"warmup_periods": 20, "steps_per_period": 32}

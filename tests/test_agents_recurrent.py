@@ -52,7 +52,7 @@ def _untrained_agent(tmp_path, env, **kwargs):
 
 
 def test_without_the_extra_every_entry_point_names_it_in_one_sentence(monkeypatch, tmp_path, capsys):
-    import agents.training as tr
+    import agents.learning.training as tr
     from agents import benchmark, jobs
 
     monkeypatch.setattr(tr, "sb3_contrib_available", lambda: False)
@@ -80,7 +80,7 @@ def test_without_the_extra_every_entry_point_names_it_in_one_sentence(monkeypatc
 
 
 def test_the_default_benchmark_agents_leave_out_the_extra():
-    from agents.benchmark import build_parser
+    from agents.benchmark.driver import build_parser
     from agents.envs import ALGOS, CORE_ALGOS
 
     assert "ppo_lstm" in ALGOS and "ppo_lstm" not in CORE_ALGOS
@@ -88,7 +88,7 @@ def test_the_default_benchmark_agents_leave_out_the_extra():
 
 
 def test_the_yml_has_ppo_entries_with_an_lstm_policy():
-    from agents.training import load_hyperparams, split_hyperparams
+    from agents.learning.training import load_hyperparams, split_hyperparams
 
     ppo = yaml.safe_load((HYPERPARAMS / "ppo.yml").read_text())
     lstm = yaml.safe_load((HYPERPARAMS / "ppo_lstm.yml").read_text())
@@ -107,7 +107,7 @@ def test_the_yml_has_ppo_entries_with_an_lstm_policy():
 def test_train_py_trains_saves_and_sb3agent_carries_the_lstm_state(tmp_path):
     sb3_contrib = _contrib()
     from agents.evaluate import SB3Agent
-    from agents.training import main
+    from agents.learning.training import main
 
     out = tmp_path / "run"
     assert main(["--algo", "ppo_lstm", "--env-kwargs", "warmup_periods=20", "steps_per_period=32",
@@ -169,7 +169,7 @@ def _rollout(agent, env, seed):
 
 def test_the_twin_has_its_own_lstm_state(tmp_path, monkeypatch):
     from agents.evaluate import SB3Agent
-    from agents.judge import ClosedLoopTwin, _predict_pair, run_episode
+    from agents.evaluation.judge import ClosedLoopTwin, _predict_pair, run_episode
 
     env = gym.make(ENV_ID, **FAST_ENV, max_episode_steps=12)
     agent = _untrained_agent(tmp_path, env)
@@ -227,7 +227,7 @@ def test_a_sampled_recurrent_policy_twin_draws_the_same_noise(tmp_path):
 def test_a_benchmark_job_trains_checkpoints_and_scores_ppo_lstm(tmp_path, monkeypatch):
     _contrib()
     from agents import benchmark, jobs
-    from agents.curves import checkpoints
+    from agents.benchmark.curves import checkpoints
     from agents.evaluate import SB3Agent
     from gear_env import suite
 

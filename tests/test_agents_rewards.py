@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.rewards import INFO_KEYS, LyapunovReward
+from agents.learning.rewards import INFO_KEYS, LyapunovReward
 from gear_env.analysis.lyapunov import finite_time_lyapunov
 from gear_env.envs.sb3 import make_sb3_vec_env
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from agents.training import load_hyperparams, split_hyperparams, train
+from agents.learning.training import load_hyperparams, split_hyperparams, train
 
 ROOT = Path(__file__).resolve().parents[1]
 # Tiny networks and rollouts so that each smoke run takes a few seconds.
@@ -88,7 +88,7 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
 
 
 def test_sbx_backend_without_the_extra_falls_back_to_sb3_naming_the_extra(monkeypatch, tmp_path):
-    import agents.training as tr
+    import agents.learning.training as tr
 
     monkeypatch.setattr(tr, "sbx_available", lambda: False)
     with pytest.raises(ValueError, match=r"gear-env\[sbx\]"):
@@ -124,7 +124,7 @@ def test_zoo_entries_parse_and_hold_a_budget():
         kwargs, meta = split_hyperparams(raw, n_actions=1)
         assert meta["normalize"] is not None
         assert "n_timesteps" not in kwargs and "vec_env_wrapper" not in kwargs
-        # The Lyapunov shaping inside the env (pinned equal to agents.rewards.LyapunovReward
+        # The Lyapunov shaping inside the env (pinned equal to agents.learning.rewards.LyapunovReward
         # with these weights by tests/test_agents_rewards.py), not a Python wrapper.
         assert meta["vec_env_wrapper"] == []
         assert meta["env_kwargs"] == {"reward": "lyapunov", "lyapunov_weight": 4.0, "effort_weight": 0.3}
@@ -132,7 +132,7 @@ def test_zoo_entries_parse_and_hold_a_budget():
     assert int(float(load_hyperparams("ppo")["n_timesteps"])) >= 1_000_000
     assert int(float(load_hyperparams("ppo_lstm")["n_timesteps"])) >= 1_000_000
     assert int(float(load_hyperparams("sac")["n_timesteps"])) >= 200_000
-    wrapped = {"vec_env_wrapper": [{"agents.rewards.LyapunovReward": {"lyapunov_weight": 4.0}}]}
+    wrapped = {"vec_env_wrapper": [{"agents.learning.rewards.LyapunovReward": {"lyapunov_weight": 4.0}}]}
     _, meta = split_hyperparams({"n_timesteps": 10, **wrapped}, 1)
     assert [cls.__name__ for cls, _ in meta["vec_env_wrapper"]] == ["LyapunovReward"]
     kwargs, _ = split_hyperparams({"n_timesteps": 10, "learning_rate": "lin_1e-3"}, 1)
@@ -153,7 +153,7 @@ def test_zoo_entries_parse_and_hold_a_budget():
     ],
 )
 def test_train_cli_bad_input_is_one_line_and_exit_2(args, needle, tmp_path, capsys):
-    from agents.training import main
+    from agents.learning.training import main
 
     code = main([*args, "--out", str(tmp_path / "x"), "--no-progress"])
     err = capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""The package layout (issue 19): module sizes, njit signatures, imports, controllers' reads."""
+"""The package layout (issues 19, 25): module sizes, njit signatures, imports, layers, controllers' reads."""
 
 from __future__ import annotations
 
@@ -34,6 +34,31 @@ def _imports(name: str, path: Path, known: dict[str, Path], package: str) -> set
     return {m for m in found if m in known and m != name}
 
 
+def _graph(package: str) -> dict[str, set[str]]:
+    mods = _modules(package)
+    return {m: _imports(m, f, mods, package) for m, f in mods.items()}
+
+
+def _circle(graph: dict[str, set[str]]) -> list[str] | None:
+    """The first import circle of ``graph`` (a path that ends where it starts), or None."""
+    state: dict[str, int] = {}  # 1 on the DFS stack, 2 done
+
+    def visit(m: str, path: list[str]) -> list[str] | None:
+        state[m] = 1
+        for d in sorted(graph[m]):
+            if state.get(d) == 1:
+                return [*path[path.index(d):], d]
+            if d not in state and (found := visit(d, [*path, d])):
+                return found
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state and (found := visit(m, [m])):
+            return found
+    return None
+
+
 def test_no_module_over_700_lines_but_the_kernel():
     long = {}
     for pkg in ("gear_env", "agents"):
@@ -58,22 +83,92 @@ def test_no_njit_function_takes_more_than_a_dozen_parameters_in_the_env_core():
 
 
 def test_validate_imports_nothing_of_the_package_and_gear_env_has_no_import_circle():
-    mods = _modules("gear_env")
-    graph = {m: _imports(m, f, mods, "gear_env") for m, f in mods.items()}
+    graph = _graph("gear_env")
     assert graph["gear_env._validate"] == set()
-    state: dict[str, int] = {}  # 1 on the DFS stack, 2 done
+    circle = _circle(graph)
+    assert circle is None, f"import circle: {' -> '.join(circle)}"
 
-    def visit(m: str, path: list[str]) -> None:
-        state[m] = 1
-        for d in sorted(graph[m]):
-            assert state.get(d) != 1, f"import circle: {' -> '.join([*path, d])}"
-            if d not in state:
-                visit(d, [*path, d])
-        state[m] = 2
 
-    for m in sorted(graph):
-        if m not in state:
-            visit(m, [m])
+def test_agents_has_no_import_circle_deferred_imports_included():
+    circle = _circle(_graph("agents"))
+    assert circle is None, f"import circle: {' -> '.join(circle)}"
+
+
+def test_the_circle_finder_finds_the_circles_agents_had_before_issue_25():
+    # agents/ before issue 25: a controller tuned itself through the CLI module that
+    # imports every controller, and the job grid and the suite reference imported
+    # each other (both through deferred imports).
+    old = {"agents.controllers": {"agents.controllers.best_constant"},
+           "agents.controllers.best_constant": {"agents.evaluate"},
+           "agents.evaluate": {"agents.controllers", "agents.envs"}, "agents.envs": set(),
+           "agents.jobs": {"agents.suite_reference"}, "agents.suite_reference": {"agents.jobs"}}
+    assert _circle(old) == ["agents.controllers", "agents.controllers.best_constant",
+                            "agents.evaluate", "agents.controllers"]
+    del old["agents.evaluate"]
+    old["agents.controllers.best_constant"] = set()
+    assert _circle(old) == ["agents.jobs", "agents.suite_reference", "agents.jobs"]
+    old["agents.suite_reference"] = set()
+    assert _circle(old) is None
+
+
+def _layer_of(module: str, layers) -> int:
+    """The index in ``layers`` of the longest package prefix of ``module``."""
+    best, rank = -1, None
+    for i, names in enumerate(layers):
+        for name in names:
+            if (module == name or module.startswith(name + ".")) and len(name) > best:
+                best, rank = len(name), i
+    assert rank is not None, f"{module} is in no layer of agents.LAYERS"
+    return rank
+
+
+def _package_of(module: str, layers) -> str:
+    return max((n for names in layers for n in names
+                if module == n or module.startswith(n + ".")), key=len)
+
+
+def test_agents_layers_import_one_way():
+    from agents import LAYERS
+
+    graph = _graph("agents")
+    wrong = []
+    for m, deps in graph.items():
+        for d in deps:
+            up = _layer_of(d, LAYERS) > _layer_of(m, LAYERS)
+            sibling = (_layer_of(d, LAYERS) == _layer_of(m, LAYERS)
+                       and _package_of(d, LAYERS) != _package_of(m, LAYERS))
+            if up or sibling:
+                wrong.append(f"{m} -> {d}")
+    assert wrong == []
+    # the layers the issue names, in this order
+    order = [_layer_of(m, LAYERS) for m in ("agents.envs", "agents.evaluation.judge",
+                                            "agents.controllers.best_constant",
+                                            "agents.evaluate", "agents.benchmark.driver")]
+    assert order == sorted(order) and len(set(order)) == 5
+    assert _layer_of("agents.learning.training", LAYERS) == _layer_of("agents.controllers", LAYERS)
+
+
+# Deferred imports whose reason comment lands with another branch of issue 25: `deps`
+# rewrites agents/benchmark/stats.py's rliable import (this branch only moved the file).
+AWAITING_COMMENT = {"agents/benchmark/stats.py"}
+
+
+def test_every_deferred_import_in_agents_says_why():
+    bare = []
+    for f in sorted((ROOT / "agents").rglob("*.py")):
+        rel = str(f.relative_to(ROOT))
+        if rel in AWAITING_COMMENT:
+            continue
+        lines = f.read_text().splitlines()
+        for fn in ast.walk(ast.parse("\n".join(lines))):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    first, above = lines[node.lineno - 1], lines[node.lineno - 2].strip()
+                    if "#" not in first and not above.startswith("#"):
+                        bare.append(f"{rel}:{node.lineno}: {first.strip()}")
+    assert bare == []
 
 
 def test_every_controller_says_what_it_reads():

@@ -147,7 +147,7 @@ def test_agents_evaluate_through_env_kwargs(capsys):
 
 
 def test_training_config_records_the_model(tmp_path):
-    from agents.training import train
+    from agents.learning.training import train
 
     res = train("a2c", out=tmp_path / "a2c", n_envs=2, timesteps=16,
                 env_kwargs={"warmup_periods": 20, "steps_per_period": 32, "model": "printed"},

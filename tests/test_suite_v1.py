@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from agents import feasibility as fz
+from agents.benchmark import feasibility as fz
 from agents import suite_reference as sr
 from gear_env import suite
 

@@ -80,7 +80,7 @@ class EnvInfo:
         (x13, x14), oldest first, then the last action, the normalised ω0 and D; under
         ``observe="x13"`` K scaled x13 readings, the last action and ω0.
         """
-        from gear_env.envs import config as ec
+        from gear_env.envs import config as ec  # keeps `import agents` light: this loads numba
 
         u = env.unwrapped
         cfg = _config_of(u)
@@ -141,7 +141,7 @@ class EnvInfo:
 
 def _config_of(env):
     """The ``EnvConfig`` held by an unwrapped gear env."""
-    from gear_env.envs.config import EnvConfig
+    from gear_env.envs.config import EnvConfig  # keeps `import agents` light: this loads numba
 
     for name in ("config", "cfg", "_cfg", "_config"):
         cfg = getattr(env, name, None)

@@ -34,6 +34,7 @@ from agents.controllers.tuning import (
     make_train_env,
     resolve_train_split,
 )
+from agents.evaluation.scores import evaluate
 from gear_env import _validate as v
 
 CRITERIA = ("regular", "reward")
@@ -71,8 +72,6 @@ def choose(train_env_id: str, train_env_kwargs, *, grid=21, episodes: int = 5,
         "rows": [{"action", "regular_fraction", "mean_return", "mean_lyapunov",
         "mean_effort"}, ...]}``.
     """
-    from agents.evaluate import evaluate
-
     values = grid_values(grid)
     seed, episodes = check_tuning_seeds(seed, episodes)
     criterion = v.choice("criterion", criterion, CRITERIA)

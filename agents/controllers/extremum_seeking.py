@@ -147,7 +147,7 @@ class ExtremumSeeking(Controller):
 
     def measure(self, samples) -> float:
         """The cost of a window of x13 samples (dispersion or its logarithm)."""
-        from gear_env.analysis.indicators import dispersion
+        from gear_env.analysis.indicators import dispersion  # keeps `import agents` light: this loads numba
 
         d = dispersion(np.asarray(samples, dtype=np.float64)[:, None])
         return math.log(d + LOG_FLOOR) if self.cost == "log-dispersion" else d

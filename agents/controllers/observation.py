@@ -117,7 +117,7 @@ class DelayedFeedback(Controller):
     Args:
         info: The env.
         gain: K, in action units per unit of x13 (half backlash). Tuned by
-            ``agents.jobs.tune_delayed_feedback``.
+            ``agents.benchmark.jobs.tune_delayed_feedback``.
         delay: p, in Poincaré samples.
     """
 

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from agents.controllers.base import Controller, EnvInfo
+from agents.controllers.privileged import _lqr_gains, _ogy_gains
 from agents.controllers.tuning import (
     TUNE_SEED,
     check_tuning_seeds,
@@ -241,8 +242,6 @@ def identify(
         ValueError: If no period has a close return below ``tolerance``, or the data are
             too few for the fit, or the identified orbit is not unstable.
     """
-    from agents.controllers.privileged import _lqr_gains, _ogy_gains
-
     m = v.integer_at_least("embedding", embedding, 1)
     q = v.integer_at_least("action_lags", action_lags, 1)
     if m > data.history:

@@ -60,9 +60,11 @@ def static_design(
         action component; ``exponent`` is the worst of the seeds' exponents. If nothing in
         the band is regular, the candidate with the smallest worst-case exponent.
     """
-    from gear_env import dynamics as dyn
+    from gear_env import dynamics as dyn  # keeps `import agents` light: this loads numba
+
+    # keeps `import agents` light: this loads numba
     from gear_env.analysis.lyapunov import finite_time_lyapunov
-    from gear_env.noise import draw_delta_omega
+    from gear_env.noise import draw_delta_omega  # keeps `import agents` light: this loads numba
 
     omega0 = v.positive("omega0", omega0)
     variance = v.nonnegative("variance", variance)
@@ -353,8 +355,8 @@ def ogy_design(
     Raises:
         ValueError: If no usable orbit is found.
     """
-    from gear_env import dynamics as dyn
-    from gear_env.analysis import upo
+    from gear_env import dynamics as dyn  # keeps `import agents` light: this loads numba
+    from gear_env.analysis import upo  # keeps `import agents` light: this loads numba
 
     omega0 = v.positive("omega0", omega0)
     radius = v.positive("radius", radius)

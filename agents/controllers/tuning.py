@@ -18,7 +18,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from agents.envs import HELD_OUT_SEED, make_env
 from gear_env import _validate as v
+from gear_env import suite
 
 #: First tuning seed: the training seeds (``train.py`` uses 0, 1, ... for its envs).
 TUNE_SEED = 0
@@ -33,8 +35,6 @@ def train_env_of(env) -> tuple[str, dict[str, Any]]:
     Raises:
         ValueError: If ``env`` has no Gymnasium spec.
     """
-    from gear_env import suite
-
     spec = getattr(env, "spec", None)
     if spec is None or getattr(spec, "id", None) is None:
         raise ValueError(f"`env` must be made with gymnasium.make (its spec names the train "
@@ -65,8 +65,6 @@ def resolve_train_split(agent: str, env, train_env_id, train_env_kwargs,
 
 def check_tuning_seeds(seed: int, episodes: int) -> tuple[int, int]:
     """Validate ``seed`` and ``episodes``: every tuning seed below ``HELD_OUT_SEED``."""
-    from agents.envs import HELD_OUT_SEED
-
     seed = v.integer_at_least("seed", seed, 0)
     episodes = v.integer_at_least("episodes", episodes, 1)
     if seed + episodes > HELD_OUT_SEED:
@@ -77,8 +75,6 @@ def check_tuning_seeds(seed: int, episodes: int) -> tuple[int, int]:
 
 def make_train_env(env_id: str, env_kwargs: Mapping[str, Any]):
     """The train split's env (``agents.envs.make_env``)."""
-    from agents.envs import make_env
-
     return make_env(env_id, dict(env_kwargs))
 
 

@@ -5,7 +5,7 @@ once up to its budget, saving a checkpoint (model + VecNormalize statistics) thr
 :func:`curve_callback` the first time the step count reaches each budget of
 :func:`log_budgets` (1e4, 3e4, 1e5, 3e5, ... below the budget); each checkpoint
 (:func:`checkpoints`) and the final model are evaluated in the closed loop on the task's
-held-out test seeds (``agents.jobs.run_job``). The report scores every point like a
+held-out test seeds (``agents.benchmark.jobs.run_job``). The report scores every point like a
 final model and calls :func:`aggregate_curves` (the IQM of the normalised score per
 budget, 95 % stratified-bootstrap CI, over runs × tasks and per task) and
 :func:`plot_curves` (``curves.png``: IQM against env-steps with 95 % bands).
@@ -20,7 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from agents.benchmark import stats
 from gear_env import _validate as v
+from gear_env.analysis.plotting import pyplot, save_figure
 
 #: Log-spaced budgets: 1 and 3 per decade.
 _MANTISSAS = (1, 3)
@@ -50,6 +52,7 @@ def curve_callback(budgets: Sequence[int], path: str | os.PathLike):
     (a multiple of ``n_envs``), so ``agents.evaluate.SB3Agent`` loads each file with
     its own statistics.
     """
+    # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.callbacks import BaseCallback
 
     todo = sorted(int(b) for b in budgets)
@@ -97,8 +100,6 @@ def aggregate_curves(records: Sequence[Mapping[str, Any]], *, reps: int = 2000) 
         "per_task": {task: {"iqm": [...], "iqm_ci": [...]}}}}``; a budget enters only
         where every task has the same number of runs with a point there.
     """
-    from agents import stats
-
     out: dict[str, Any] = {}
     for algo in sorted({r["algo"] for r in records}):
         mine = [r for r in records if r["algo"] == algo]
@@ -134,8 +135,6 @@ def aggregate_curves(records: Sequence[Mapping[str, Any]], *, reps: int = 2000) 
 
 def plot_curves(curves: Mapping[str, Any], path: str | os.PathLike) -> Path:
     """IQM normalised score against env-steps (log axis), 95 % bands, aggregate and per task."""
-    from gear_env.analysis.plotting import pyplot, save_figure
-
     plt = pyplot()
     tasks = sorted({t for c in curves.values() for t in c["per_task"]})
     panels = [("all tasks", None), *[(t, t) for t in tasks]] if len(tasks) > 1 else [(tasks[0], None)]

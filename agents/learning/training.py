@@ -1,8 +1,8 @@
 """SB3 training for ``gear_env/HelicalGear-v0``: hyperparameters, env, callbacks, resume.
 
 ``train(...)`` is the whole of ``train.py``. It reads the algorithm's entry from
-``agents/hyperparams/<algo>.yml`` (rl-baselines3-zoo format, keyed by env id, so that
-``rl_zoo3 train --gym-packages gear_env -c agents/hyperparams/ppo.yml`` reads the same
+``agents/learning/hyperparams/<algo>.yml`` (rl-baselines3-zoo format, keyed by env id, so that
+``rl_zoo3 train --gym-packages gear_env -c agents/learning/hyperparams/ppo.yml`` reads the same
 numbers), trains on the native vector env through its SB3 adapter, and writes::
 
     DIR/model.zip            the final model
@@ -20,14 +20,20 @@ up to the same total budget.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
+import importlib
+import importlib.util
 import os
 import re
+import sys
 import time
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import yaml
 
@@ -38,7 +44,9 @@ from agents.envs import (
     TRAIN_EVAL_SEED_OFFSET,
     check_env_id,
     check_env_kwargs,
+    parse_env_kwargs,
 )
+from agents.learning.rewards import INFO_KEYS
 from gear_env import _validate as v
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
@@ -68,8 +76,6 @@ SBX_EXTRA = "gear-env[sbx]"
 
 def sbx_available() -> bool:
     """Whether SBX (``sbx-rl``, the extra ``gear-env[sbx]``) imports."""
-    import importlib.util
-
     return importlib.util.find_spec("sbx") is not None
 
 
@@ -79,8 +85,6 @@ RECURRENT_EXTRA = ALGO_EXTRAS["ppo_lstm"]
 
 def sb3_contrib_available() -> bool:
     """Whether sb3-contrib (the extra ``gear-env[recurrent]``) imports."""
-    import importlib.util
-
     return importlib.util.find_spec("sb3_contrib") is not None
 
 
@@ -144,7 +148,7 @@ def algo_class(algo: str, backend: str = "sb3"):
         if not sbx_available():
             raise ValueError(f"`backend` 'sbx' needs the optional extra {SBX_EXTRA} "
                              f"(pip install sbx-rl), which is not installed.")
-        import sbx
+        import sbx  # optional (the `jax` extra): SBX loads only for backend: sbx
 
         classes = {"ppo": sbx.PPO, "sac": sbx.SAC, "td3": sbx.TD3}
         if algo not in classes:
@@ -152,10 +156,11 @@ def algo_class(algo: str, backend: str = "sb3"):
         return classes[algo]
     if algo == "ppo_lstm":
         check_algo_available(algo)
+        # optional (the `recurrent` extra): sb3-contrib loads only for ppo_lstm
         from sb3_contrib import RecurrentPPO
 
         return RecurrentPPO
-    import stable_baselines3 as sb3
+    import stable_baselines3 as sb3  # optional (the `train` extra): SB3 loads only when training
 
     return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3, "a2c": sb3.A2C}[algo]
 
@@ -166,8 +171,6 @@ def resolve_backend(requested: Any) -> str:
     ``"sbx"`` falls back to ``"sb3"`` with a warning when the extra is not installed,
     so that the shipped yml trains everywhere; ``config.yml`` records the one used.
     """
-    import warnings
-
     backend = v.choice("backend", str(requested or "sb3"), BACKENDS)
     if backend == "sbx" and not sbx_available():
         warnings.warn(f"backend 'sbx' needs the optional extra {SBX_EXTRA}; training with "
@@ -179,7 +182,7 @@ def resolve_backend(requested: Any) -> str:
 def load_hyperparams(
     algo: str, env_id: str = DEFAULT_ENV_ID, *, path: str | os.PathLike | None = None
 ) -> dict[str, Any]:
-    """Read the zoo entry of ``env_id`` from ``agents/hyperparams/<algo>.yml``.
+    """Read the zoo entry of ``env_id`` from ``agents/learning/hyperparams/<algo>.yml``.
 
     Args:
         algo: One of ``ALGOS``.
@@ -219,7 +222,7 @@ def _eval_python(name: str, text: Any) -> Any:
     """Evaluate a zoo string such as ``dict(net_arch=[64, 64])`` in a small namespace."""
     if not isinstance(text, str):
         return text
-    import torch
+    import torch  # optional (the `train` extra): torch loads only when a model is trained or loaded
 
     namespace = {"dict": dict, "nn": torch.nn, "th": torch, "__builtins__": {}}
     try:
@@ -240,6 +243,7 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
         ``eval_freq``, ``eval_episodes`` and ``save_freq``.
     """
+    # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
     raw = dict(raw)
@@ -287,8 +291,6 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
 
 def _wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
     """The zoo's ``vec_env_wrapper``: a class path, or a list of paths / {path: kwargs}."""
-    import importlib
-
     if spec is None:
         return []
     items = spec if isinstance(spec, list) else [spec]
@@ -324,20 +326,18 @@ def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: 
         n_envs: Number of sub-environments.
         seed: Sub-environment i gets seed ``seed + i`` (Gymnasium's vector seeding).
         info_keys: Env info keys copied into SB3's per-env info dicts; None (default)
-            those ``agents.rewards.LyapunovReward`` reads, ``()`` none (fastest: the
+            those ``agents.learning.rewards.LyapunovReward`` reads, ``()`` none (fastest: the
             env's own ``reward="lyapunov"`` needs none).
 
     Returns:
         A ``stable_baselines3.common.vec_env.VecEnv``.
     """
-    import gymnasium as gym
-
-    from agents.rewards import INFO_KEYS
-    from gear_env.envs.sb3 import make_sb3_vec_env
+    from gear_env.envs.sb3 import make_sb3_vec_env  # optional (the `train` extra): this module imports SB3
 
     kwargs = check_env_kwargs(env_id, env_kwargs)
     spec = gym.spec(env_id)
     if spec.entry_point != _GEAR_ENTRY_POINT:  # any other env: SB3's own (Python) vector env
+        # optional (the `train` extra): SB3 loads only when training
         from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
 
         return sb3_make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
@@ -364,6 +364,7 @@ def _latest_checkpoint(ckpt_dir: Path) -> tuple[Path, int] | None:
 
 
 def _save_vecnormalize_callback(path: Path):
+    # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.callbacks import BaseCallback
 
     class SaveVecNormalize(BaseCallback):
@@ -422,13 +423,17 @@ def train(
         torch_threads: ``torch.set_num_threads``; 1 because the machine's cores are shared
             and the policy networks are small.
         verbose: SB3 verbosity.
-        extra_callbacks: More SB3 callbacks, e.g. ``agents.curves.curve_callback``.
+        extra_callbacks: More SB3 callbacks, e.g. ``agents.benchmark.curves.curve_callback``.
 
     Returns:
         A ``TrainResult``.
     """
-    import torch
+    import torch  # optional (the `train` extra): torch loads only when a model is trained or loaded
+
+    # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+
+    # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     check_env_id(env_id)
@@ -567,8 +572,8 @@ def _model_record(venv) -> dict[str, Any] | None:
 
 def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, train_seconds,
             resumed_from, model_record=None) -> dict[str, Any]:
-    import stable_baselines3
-    import torch
+    import stable_baselines3  # optional (the `train` extra): SB3 loads only when training
+    import torch  # optional (the `train` extra): torch loads only when a model is trained or loaded
 
     return {
         "algo": algo,
@@ -593,8 +598,8 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
 def _sbx_versions(raw: Mapping[str, Any]) -> dict[str, str]:
     if raw.get("backend") != "sbx":
         return {}
-    import jax
-    import sbx
+    import jax  # optional (the `jax` extra): JAX loads only for backend: sbx
+    import sbx  # optional (the `jax` extra): SBX loads only for backend: sbx
 
     return {"sbx": str(sbx.__version__), "jax": str(jax.__version__)}
 
@@ -602,7 +607,7 @@ def _sbx_versions(raw: Mapping[str, Any]) -> dict[str, str]:
 def _contrib_versions(algo: str) -> dict[str, str]:
     if algo not in ALGO_EXTRAS:
         return {}
-    import sb3_contrib
+    import sb3_contrib  # optional (the `recurrent` extra): sb3-contrib loads only for ppo_lstm
 
     return {"sb3_contrib": str(sb3_contrib.__version__)}
 
@@ -629,15 +634,10 @@ def _plain(obj: Any) -> Any:
 
 def main(argv: list[str] | None = None) -> int:
     """``train.py``: parse the command line, train, print where everything went."""
-    import argparse
-    import sys
-
-    from agents.envs import parse_env_kwargs
-
     parser = argparse.ArgumentParser(
         prog="train.py",
         description="Train an SB3 agent on gear_env/HelicalGear-v0 with the hyperparameters "
-        "of agents/hyperparams/<algo>.yml.",
+        "of agents/learning/hyperparams/<algo>.yml.",
     )
     parser.add_argument("--algo", required=True, help=f"one of {', '.join(ALGOS)}")
     parser.add_argument("--env", default=DEFAULT_ENV_ID, help="Gymnasium env id")

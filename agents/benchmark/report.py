@@ -1,6 +1,6 @@
 """The benchmark's report: scores, rliable aggregates, RESULTS.md and the figures.
 
-From the job records of :mod:`agents.jobs`: the normalised scores per task
+From the job records of :mod:`agents.benchmark.jobs`: the normalised scores per task
 (:func:`score_runs`), ``results.json`` (:func:`aggregate_results`, reproducible bit for
 bit), the figures (:func:`write_figures`) and ``RESULTS.md`` (:func:`write_results_md`).
 """
@@ -18,7 +18,9 @@ from agents.envs import ALGOS
 
 if TYPE_CHECKING:
     pass
-from agents.jobs import Task, default_budget
+from agents.benchmark import stats
+from agents.benchmark.curves import aggregate_curves, plot_curves
+from agents.benchmark.jobs import Task, default_budget
 
 # ----------------------------------------------------------------------------- scoring
 
@@ -109,8 +111,6 @@ def _verdict(ci: Sequence[float], learned: np.ndarray, reference: np.ndarray) ->
 def learning_curves(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]],
                     per_task: Mapping[str, Any], *, reps: int) -> dict[str, Any]:
     """The learned runs' curves, each point scored like the final model, and their IQM per budget."""
-    from agents.curves import aggregate_curves
-
     by_name = {t.name: t for t in tasks}
     runs = []
     for rec in records:
@@ -134,8 +134,6 @@ def aggregate_results(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]
     and ``answer`` says per task whether learning beats the best observation-only
     classical controller (the CI of P(learned > it) above ½), loses (below ½) or neither.
     """
-    from agents import stats
-
     scores, per_task = score_runs(tasks, records)
     best = {BEST_OBSERVATION: best_classical(tasks, per_task, privileged=False),
             BEST_PRIVILEGED: best_classical(tasks, per_task, privileged=True)}
@@ -190,8 +188,6 @@ def aggregate_results(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]
 
 def write_figures(out: Path, results: Mapping[str, Any]) -> list[Path]:
     """aggregate.png, profiles.png and (with ≥ 2 learned agents) improvement.png."""
-    from agents import stats
-
     paths = []
     if results["aggregate"]:
         paths.append(stats.plot_intervals(results["aggregate"], out / "aggregate.png"))
@@ -201,8 +197,6 @@ def write_figures(out: Path, results: Mapping[str, Any]) -> list[Path]:
                                             out / "improvement.png"))
     curves = (results.get("curves") or {}).get("aggregate")
     if curves:
-        from agents.curves import plot_curves
-
         paths.append(plot_curves(curves, out / "curves.png"))
     return paths
 

@@ -47,7 +47,7 @@ def replay_x13(x0, omegas, delta_xi, params, steps_per_period: int):
     Returns:
         ``(x13, h)``: (P N,) each, the step-end samples in time order.
     """
-    from gear_env import dynamics as dyn
+    from gear_env import dynamics as dyn  # keeps `import agents` light: this loads numba
 
     n = int(steps_per_period)
     om = np.asarray(omegas, dtype=np.float64)

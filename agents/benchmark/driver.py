@@ -14,7 +14,7 @@ Each job writes ``OUT/jobs/<task>__<agent>__<run>.json`` atomically (tmp + ``os.
 ``--resume`` skips the jobs whose file exists with the same specification, so a killed
 run continues where it stopped and ends with the same ``results.json``. When every job
 is done, the runs are scored per task (:attr:`Task.normalize`), aggregated with rliable
-(:mod:`agents.stats`) and written::
+(:mod:`agents.benchmark.stats`) and written::
 
     OUT/results.json        "aggregate", per-run score arrays ("runs"), per-task metrics, jobs
     OUT/timing.json         per-job wall times, machine (kept apart: results.json is reproducible)
@@ -28,6 +28,7 @@ passing its own list of :class:`Task` to :func:`run_benchmark`.
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import sys
@@ -36,8 +37,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.envs import ALGOS, CORE_ALGOS
-from agents.jobs import (
+from agents.benchmark.jobs import (
     CLASSICAL,
     DEFAULT_EPISODES,
     DEFAULT_SEEDS,
@@ -54,8 +54,13 @@ from agents.jobs import (
     run_job,
     suite_tasks,
 )
-from agents.report import aggregate_results, write_figures, write_results_md
+from agents.benchmark.report import aggregate_results, write_figures, write_results_md
+from agents.envs import ALGOS, CORE_ALGOS
+from agents.learning.training import check_algo_available
 from gear_env import _validate as v
+from gear_env import parallel
+from gear_env.cli import output_dir
+from gear_env.parallel import check_backend
 
 # ----------------------------------------------------------------------------- driver
 
@@ -100,8 +105,6 @@ def run_benchmark(
     Returns:
         The results dictionary, or ``None`` if jobs remain (``max_jobs``).
     """
-    from gear_env import parallel
-
     out, runs = Path(out), Path(runs).resolve()
     tasks = default_tasks() if tasks is None else list(tasks)
     if not tasks:
@@ -112,7 +115,6 @@ def run_benchmark(
     reps = v.integer_at_least("reps", reps, 100)
     parallel.check_backend(backend, address)
     learned = [a for a in agents if a in ALGOS]
-    from agents.training import check_algo_available
 
     for a in learned:  # a missing extra fails here, not in every job
         check_algo_available(a)
@@ -180,8 +182,6 @@ def _split(text: str | None) -> list[str]:
 
 def build_parser():
     """The ``python -m agents.benchmark`` parser."""
-    import argparse
-
     p = argparse.ArgumentParser(
         prog="python -m agents.benchmark",
         description="Train and evaluate every (task, agent, seed) as one job (local processes "
@@ -254,7 +254,6 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         episodes = v.integer_at_least("--episodes", args.episodes, 1)
-        from gear_env.cli import output_dir
 
         output_dir("--out", args.out)
         version = v.choice("--version", args.version, (0, 1))
@@ -266,7 +265,6 @@ def main(argv: list[str] | None = None) -> int:
         agents = _split(args.agents)
         for a in agents:
             v.choice("--agents", a, (*ALGOS, *CLASSICAL))
-        from gear_env.parallel import check_backend
 
         check_backend(args.backend, args.address, name="--backend")
         workers = None if args.workers is None else v.integer_at_least("--workers", args.workers, 1)

@@ -1,22 +1,24 @@
-# A2C for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format (see ppo.yml).
+# TD3 for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format (see ppo.yml).
 gear_env/HelicalGear-v0: &gear
-  n_envs: 16
-  n_timesteps: !!float 2e5
+  n_envs: 4
+  n_timesteps: !!float 4e4
   policy: 'MlpPolicy'
-  normalize: "dict(norm_obs=True, norm_reward=True)"
-  n_steps: 16
+  normalize: "dict(norm_obs=True, norm_reward=False)"
+  learning_rate: !!float 1e-3
+  buffer_size: 100000
+  batch_size: 256
+  learning_starts: 2000
   gamma: 0.95
-  gae_lambda: 0.9
-  learning_rate: lin_7e-4
-  ent_coef: 0.0
-  vf_coef: 0.4
-  max_grad_norm: 0.5
-  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
+  train_freq: 1
+  gradient_steps: 1
+  noise_type: 'normal'
+  noise_std: 0.1
+  policy_kwargs: "dict(net_arch=[64, 64])"
   # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
   # with the effort weighted 0.3 (the dispersion reward alone hardly separates regular
   # from chaotic motion at variance 0.00522). It is the env's own reward="lyapunov",
   # computed inside the native vector env's step (tests/test_agents_rewards.py pins it
-  # equal to the Python wrapper agents.rewards.LyapunovReward with these weights, which
+  # equal to the Python wrapper agents.learning.rewards.LyapunovReward with these weights, which
   # was ~2x slower per step). Tuned for PPO at the default case.
   env_kwargs:
     reward: lyapunov

@@ -29,7 +29,7 @@ dynamic transmission error), ``contact_loss`` (fraction of time with |x13| <= b)
 ``backside_impacts`` (fraction with x13 < -b) and ``peak_mesh_force`` (max |k71 κ f(x13)
 + 2 (ξ71 + Δξ) x14|).
 
-**Engineering KPIs** against no control, on the same seed (``agents.kpis``): the
+**Engineering KPIs** against no control, on the same seed (``agents.evaluation.kpis``): the
 no-control episode of that seed has the same warm-up and the same Δω stream, so it is
 the replay from the state at the end of warm-up at Ω_k = ω0_k + Δω_k with no added
 damping (under ``noise="iid-step"``, where Ω changes every RK4 step, the env is instead
@@ -45,12 +45,15 @@ over the episodes under ``"engineering"`` and as ``mean_<key>``.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+from agents.evaluation import kpis
 
 # Initial and renormalised closed-loop separation. The observation is float32 (relative
 # resolution 6e-8, entries O(1) at scale 1/0.5 per half backlash), so a displacement of
@@ -88,7 +91,7 @@ class Episode:
         actions: (steps, act_dim).
         params: The episode's ``ModelParams`` (``plant=`` draws included), which the
             open-loop replay and the plot integrate.
-        engineering: ``agents.kpis``' levels of the episode (``dte_rms``, ``x13_1x``,
+        engineering: ``agents.evaluation.kpis``' levels of the episode (``dte_rms``, ``x13_1x``,
             ``x13_2x``), those of the no-control episode of the same seed (``nc_``
             prefix) and the changes (``dte_rms_change_pct``, ``x13_1x_change_db``,
             ``x13_2x_change_db``); NaN where the episode diverged.
@@ -139,8 +142,6 @@ class ClosedLoopTwin:
     """
 
     def __init__(self, env, agent, d0: float = CLOSED_LOOP_D0):
-        import copy
-
         u = env.unwrapped
         self.env = copy.deepcopy(env)
         self.u = self.env.unwrapped
@@ -164,7 +165,7 @@ class ClosedLoopTwin:
 
     def step(self, action, main_state, main_tau: float) -> None:
         """Step the twin under ``action`` and renormalise it against ``main_state``."""
-        from gear_env.envs.state import reobserve
+        from gear_env.envs.state import reobserve  # keeps `import agents` light: this loads numba
 
         _, _, terminated, _, _ = self.env.step(action)
         s = self.u.get_state()
@@ -210,7 +211,7 @@ def _predict_pair(agent, twin_agent, obs, twin_obs, deterministic):
         a, _ = agent.predict(obs, deterministic=deterministic)
         b, _ = twin_agent.predict(twin_obs, deterministic=deterministic)
         return a, b
-    import torch
+    import torch  # optional (the `train` extra): torch loads only when a model is trained or loaded
 
     rng = torch.get_rng_state()
     a, _ = agent.predict(obs, deterministic=False)
@@ -223,8 +224,7 @@ def _predict_pair(agent, twin_agent, obs, twin_obs, deterministic):
 
 def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode:
     """Roll one episode of ``agent`` in ``env`` from ``reset(seed=seed)`` and score it."""
-    import copy
-
+    # keeps `import agents` light: this loads numba
     from gear_env.analysis.lyapunov import finite_time_lyapunov
 
     u = env.unwrapped
@@ -295,9 +295,7 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
 
 
 def _replay_levels(x0, om, dxi, step_omegas, params, n):
-    """``agents.kpis.x13_levels`` of an exact replay of recorded periods."""
-    from agents import kpis
-
+    """``agents.evaluation.kpis.x13_levels`` of an exact replay of recorded periods."""
     if step_omegas and step_omegas[0].shape[-1] > 0:  # noise="iid-step"
         om = np.concatenate(step_omegas)
     x13, h = kpis.replay_x13(x0, om, dxi, params, n)
@@ -313,8 +311,6 @@ def _engineering(reference, free, x0, om, dxi, step_omegas, params, diverged,
     (noise="iid-step"), the env deep-copied right after reset and stepped with the
     neutral action to its end.
     """
-    from agents import kpis
-
     nan = dict.fromkeys(kpis.LEVEL_KEYS, math.nan)
     mine = nan if diverged else _replay_levels(x0, om, dxi, step_omegas, params, n)
     if reference is None:

@@ -39,6 +39,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from gear_env import _validate as v
+from gear_env import dynamics as dyn
 
 #: Info keys the wrapper needs from the env (pass as ``info_keys`` to the adapter).
 INFO_KEYS = ("mesh_frequencies", "delta_xi", "effort")
@@ -67,7 +68,6 @@ class LyapunovReward(VecEnvWrapper):
         self._extra_effort = total - env_w
         self.rate_clip = v.positive("rate_clip", rate_clip)
         self.d0 = v.positive("d0", d0)
-        from gear_env import dynamics as dyn
 
         self._dyn = dyn
         self.params = venv.get_attr("params", [0])[0]

@@ -1,7 +1,7 @@
 # PPO for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format:
 #   python train.py --algo ppo --env gear_env/HelicalGear-v0 --out runs/ppo
 #   rl_zoo3 train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
-#       -conf agents/hyperparams/ppo.yml
+#       -conf agents/learning/hyperparams/ppo.yml
 # Massively parallel PPO (Rudin et al. 2021): many envs in one native vector env, short
 # rollouts, few epochs of large minibatches. n_timesteps is the suite's standard budget
 # (1M env-steps). Throughput: benchmarks/bench_training.py measures this entry against
@@ -29,14 +29,14 @@ gear_env/HelicalGear-v0: &gear
   # ReLU: torch's tanh was ~1/3 of the update's time on this CPU.
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0, activation_fn=nn.ReLU)"
   # EvalCallback / CheckpointCallback periods in env-steps: rare enough not to slow
-  # training, often enough for agents.curves' log-spaced checkpoints.
+  # training, often enough for agents.benchmark.curves' log-spaced checkpoints.
   eval_freq: 100000
   save_freq: 100000
   # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
   # with the effort weighted 0.3 (the dispersion reward alone hardly separates regular
   # from chaotic motion at variance 0.00522). It is the env's own reward="lyapunov",
   # computed inside the native vector env's step (tests/test_agents_rewards.py pins it
-  # equal to the Python wrapper agents.rewards.LyapunovReward with these weights, which
+  # equal to the Python wrapper agents.learning.rewards.LyapunovReward with these weights, which
   # was ~2x slower per step). Tuned for PPO at the default case.
   env_kwargs:
     reward: lyapunov

@@ -5,7 +5,7 @@ Tasks are data (:class:`Task`, with its score normaliser); :func:`default_tasks`
 specifications and :func:`run_job` runs one (train a learned agent and evaluate it, or
 evaluate a classical controller). Job files are written atomically and found again on
 ``--resume`` (:func:`job_key`, ``_load_done``). The driver is :mod:`agents.benchmark`,
-the report :mod:`agents.report`.
+the report :mod:`agents.benchmark.report`.
 """
 
 from __future__ import annotations
@@ -19,15 +19,19 @@ import shutil
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from agents.envs import ALGOS, DEFAULT_ENV_ID, HELD_OUT_SEED
+from agents.benchmark.curves import checkpoints, curve_callback, log_budgets
+from agents.benchmark.suite_reference import DELAYED_FEEDBACK, V1_BASELINES
+from agents.controllers import EnvInfo, make_controller
+from agents.envs import ALGOS, DEFAULT_ENV_ID, HELD_OUT_SEED, make_env
+from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate, parse_agent
+from agents.learning.training import load_hyperparams, train
 from gear_env import _validate as v
-
-if TYPE_CHECKING:
-    from agents.controllers import EnvInfo
+from gear_env import suite
+from gear_env.parallel import atomic_write_bytes
 
 MODES = ("frequency", "damping")
 OMEGAS = (0.64, 1.2, "chaotic")
@@ -38,11 +42,6 @@ CLASSICAL = ("no-control", "random", "static-detuning", "max-damping", "delayed-
 DEFAULT_VERSION = 1
 #: The first budget of a learned run's learning curve (then ×3, ×10, ... up to the budget).
 CURVE_FIRST = 10_000
-#: Pyragas gain K and delay p per control mode: the best of the grid K ∈ {0.25 .. 4},
-#: p ∈ {1 .. 4} on 5 tuning episodes (seeds 2,000,000 on) at ω0 = 1.2, variance 0.00522,
-#: published in docs/results/results.json ("delayed_feedback" → "best") before this layout;
-#: :func:`tune_delayed_feedback` reproduces the search.
-DELAYED_FEEDBACK = {"frequency": {"gain": 0.5, "delay": 2}, "damping": {"gain": 0.25, "delay": 1}}
 DEFAULT_SEEDS = 5
 DEFAULT_EPISODES = 10
 #: Scores are clipped to this range: a run can neither cancel nor dominate the
@@ -85,8 +84,6 @@ def suite_score(env_id: str) -> Normalizer:
     classical runs, which ``references`` still receives), clipped to ``SCORE_CLIP``;
     a diverged evaluation (no finite regular fraction) scores ``SCORE_CLIP[0]``.
     """
-    from gear_env import suite
-
     suite.get(env_id)
 
     def normalize(metrics: Mapping[str, Any], references: Mapping[str, Mapping[str, Any]]) -> float:
@@ -174,15 +171,12 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION
     ``normalized_score`` of the test split, clipped to ``SCORE_CLIP``. In v1, 0 is no
     control and 1 the split's privileged ceiling (``Split.ceiling``); the references run
     beside the learned agents are no-control, random, the observation-only baselines
-    ``agents.suite_reference.V1_BASELINES`` and that ceiling. In v0, 1 is the best classical
+    ``agents.benchmark.suite_reference.V1_BASELINES`` and that ceiling. In v0, 1 is the best classical
     controller of ``gear_env/suite_reference.json``; the references are no-control,
     random, static-detuning, the same observation-only baselines (so that a learned agent
     meets the best constant, which regularises most v0 splits) and, on Damping,
     max-damping.
     """
-    from agents.suite_reference import V1_BASELINES
-    from gear_env import suite
-
     version = v.choice("version", version, (0, 1))
     tasks = []
     for name in (suite.TASKS_V1 if version == 1 else suite.TASKS):
@@ -208,9 +202,7 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION
 
 
 def default_budget(algo: str, env_id: str = DEFAULT_ENV_ID) -> int:
-    """``n_timesteps`` of ``agents/hyperparams/<algo>.yml`` for ``env_id``."""
-    from agents.training import load_hyperparams
-
+    """``n_timesteps`` of ``agents/learning/hyperparams/<algo>.yml`` for ``env_id``."""
     return int(float(load_hyperparams(algo, env_id)["n_timesteps"]))
 
 
@@ -258,10 +250,6 @@ def tune_delayed_feedback(
         mean_return, regular_fraction, mean_effort, mean_dispersion and the residual
         control signal mean |a| over the second half of the episodes.
     """
-    from agents.controllers import EnvInfo, make_controller
-    from agents.envs import make_env
-    from agents.evaluate import evaluate
-
     env = make_env(DEFAULT_ENV_ID, {**env_kwargs, "control": control})
     info = EnvInfo.from_env(env)
     rows = []
@@ -305,7 +293,7 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
     """One job: train (learned agents) and evaluate on the test env's held-out seeds.
 
     A learned agent saves a checkpoint at each log-spaced budget below ``budget``
-    (:func:`agents.curves.log_budgets` from ``CURVE_FIRST``); each checkpoint and the
+    (:func:`agents.benchmark.curves.log_budgets` from ``CURVE_FIRST``); each checkpoint and the
     final model are evaluated in the closed loop on the same held-out seeds, which makes
     the run's learning curve. With ``curves=False`` only the final model is (the curve
     is its one point). Classical controllers are built by
@@ -316,17 +304,11 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
         <scalar metrics>}, ...] or None (learned agents; the last point is the final
         model), "seconds": {"train", "evaluate"}}``.
     """
-    from agents.envs import make_env
-    from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate, parse_agent
-
     t0 = time.perf_counter()
     train_info = None
     curve: list[dict[str, Any]] = []
     env = make_env(test_env_id, dict(test_kwargs))
     if kind == "learned":
-        from agents.curves import checkpoints, curve_callback, log_budgets
-        from agents.training import train
-
         out = Path(run_dir)
         if out.exists():
             shutil.rmtree(out)  # a run killed mid-training restarts from scratch: same result
@@ -418,8 +400,6 @@ def _spec_hash(spec: Mapping[str, Any]) -> str:
 
 
 def _write_json(path: Path, obj: Any) -> None:
-    from gear_env.parallel import atomic_write_bytes
-
     atomic_write_bytes(path, (json.dumps(obj, indent=1, allow_nan=False) + "\n").encode())
 
 
