@@ -15,10 +15,10 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
 import pytest
 
-from agents import benchmark as bm
 from agents import envs as agent_envs
-from agents import jobs as bench_jobs
-from agents import report
+from agents.benchmark import driver as bm
+from agents.benchmark import jobs as bench_jobs
+from agents.benchmark import report
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = "frequency-omega1.2-var0.00522"

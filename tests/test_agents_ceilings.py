@@ -16,7 +16,7 @@ import pytest
 import gear_env  # noqa: F401  (registers the ids)
 from agents.controllers import CONTROLLER_NAMES, PRIVILEGED_NAMES, EnvInfo, make_controller
 from agents.controllers.ceilings import PlantOracle
-from agents.evaluate import evaluate, main
+from agents.evaluate import evaluate, main, parse_agent
 
 SMALL = ["omega0=1.2", "max_detuning=0.01", "variance=0"]
 
@@ -49,7 +49,7 @@ def test_the_oracle_reads_the_true_plant_and_beats_the_nominal_design():
     # acts; the oracle's per-episode design holds both (measured).
     seed, n = 2_000_001, 2
     env = gym.make("gear_env/Plant-test-v0", variance=0.0)
-    lqr = evaluate("lqr", env=env, episodes=n, seed=seed)
+    lqr = evaluate(parse_agent("lqr", env), env=env, episodes=n, seed=seed)
     oracle = make_controller("oracle", EnvInfo.from_env(env), env=env)
     res = evaluate(oracle, env=env, episodes=n, seed=seed)
     assert lqr.regular_fraction == 0.0 and res.regular_fraction == 1.0

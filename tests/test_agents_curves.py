@@ -19,7 +19,8 @@ def test_log_budgets_are_one_and_three_per_decade_and_end_at_the_total():
 
 def test_a_benchmark_job_makes_a_learning_curve_on_the_held_out_seeds(tmp_path):
     """A learned job checkpoints at the log budgets below its budget; each point is scored."""
-    from agents import benchmark, jobs
+    from agents.benchmark import driver as benchmark
+    from agents.benchmark import jobs
     from gear_env import suite
 
     split = suite.get("gear_env/Fixed-test-small-v1")
@@ -55,7 +56,8 @@ def test_aggregate_curves_iqm_of_known_scores():
 
 def test_no_curves_evaluates_only_the_final_model_and_keeps_the_default_specs(tmp_path):
     """``--no-curves``: no checkpoints, a one-point curve; specs with curves hash as before."""
-    from agents import benchmark, jobs
+    from agents.benchmark import driver as benchmark
+    from agents.benchmark import jobs
     from gear_env import suite
 
     split = suite.get("gear_env/Fixed-test-small-v1")

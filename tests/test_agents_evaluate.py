@@ -226,3 +226,40 @@ def test_stochastic_policy_twin_draws_the_same_action_noise(tmp_path):
     ep = evaluate(agent, env=env, episodes=1, seed=3, deterministic=False).per_episode[0]
     assert abs(ep.closed_loop_lyapunov) < 0.05
     assert np.std(ep.actions) > 0.05  # the policy really was sampled
+
+
+def test_a_plain_callable_scores_exactly_as_the_equivalent_controller():
+    # Pyragas delayed feedback written as a function of the observation alone (what a
+    # network from CleanRL or TorchRL wrapped in a function is): the same law as the
+    # delayed-feedback controller, so the same closed loop, twin and exponents, bit for bit.
+    from agents.evaluation.scores import CallablePolicy
+    from agents.evaluation.scores import evaluate as score
+
+    env = gym.make(ENV_ID, omega0=1.2, variance=0.00522, warmup_periods=30, max_episode_steps=40)
+    info = EnvInfo.from_env(env)
+    assert info.action_dim == 1 and info.freq_index == 0
+    gain, delay = 0.5, 2
+
+    def pyragas(obs):  # in float64, as the controller computes
+        x13 = np.asarray(obs, dtype=np.float64)[list(info.x13_slice)] * info.x13_scale + info.x13_centre
+        return np.clip([gain * (x13[-1 - delay] - x13[-1])], -1.0, 1.0).astype(np.float32)
+
+    ctl = make_controller("delayed-feedback", info, gain=gain, delay=delay)
+    by_fn = score(pyragas, env=env, episodes=2, seed=5)
+    by_ctl = score(ctl, env=env, episodes=2, seed=5)
+    assert by_fn.agent == {"name": "pyragas", "kind": "callable"}
+    for e, f in zip(by_fn.per_episode, by_ctl.per_episode, strict=True):
+        assert np.array_equal(e.actions, f.actions)
+        assert e.closed_loop_lyapunov == f.closed_loop_lyapunov
+        assert e.open_loop_lyapunov == f.open_loop_lyapunov and e.ret == f.ret
+    assert {k: x for k, x in by_fn.to_dict().items() if k != "agent"} == \
+        {k: x for k, x in by_ctl.to_dict().items() if k != "agent"}
+    assert np.any(by_fn.per_episode[0].actions != 0.0)  # it acted
+    # The judge layer's evaluate wraps a callable itself; batches are mapped row by row.
+    pol = CallablePolicy(pyragas)
+    obs = np.stack([env.reset(seed=s)[0] for s in (0, 1)])
+    assert np.array_equal(pol.predict(obs)[0], np.stack([pyragas(o) for o in obs]))
+    with pytest.raises(ValueError, match="`agent` must be an object with predict or a callable"):
+        score(42, env=env, episodes=1)
+    with pytest.raises(ValueError, match="parse_agent"):
+        score("no-control", env=env, episodes=1)

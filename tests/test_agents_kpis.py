@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 import gear_env  # noqa: F401  (registers the env)
+from agents.evaluate import parse_agent
 from agents.evaluation import kpis
-from agents.evaluate import ENGINEERING_ALL, JSON_KEYS, evaluate
+from agents.evaluation.scores import ENGINEERING_ALL, JSON_KEYS, evaluate
 
 FAST = {"warmup_periods": 20, "steps_per_period": 32}
 
@@ -67,15 +68,15 @@ def test_the_replay_is_the_episode_the_env_recorded(control, noise):
 def test_evaluate_reports_the_changes_against_no_control_on_the_same_seeds(noise):
     # iid-period: the reference is the replay at ω0 + Δω_k; iid-step: a neutral twin env.
     kw = {"omega0": 1.2, "variance": 0.00522, "max_episode_steps": 24, "noise": noise, **FAST}
-    none = evaluate("no-control", env=gym.make("gear_env/HelicalGear-v0", **kw), episodes=2,
-                    seed=3)
+    env = gym.make("gear_env/HelicalGear-v0", **kw)
+    none = evaluate(parse_agent("no-control", env), env=env, episodes=2, seed=3)
     # No control is its own reference: every change is exactly 0.
     for e in none.per_episode:
         assert e.engineering["dte_rms_change_pct"] == 0.0
         assert e.engineering["x13_1x_change_db"] == 0.0 == e.engineering["x13_2x_change_db"]
         assert e.engineering["dte_rms"] == pytest.approx(e.kpis["dte_rms"], rel=1e-12)
-    const = evaluate("constant:1", env=gym.make("gear_env/HelicalGear-v0", **kw), episodes=2,
-                     seed=3)
+    env = gym.make("gear_env/HelicalGear-v0", **kw)
+    const = evaluate(parse_agent("constant:1", env), env=env, episodes=2, seed=3)
     out = const.to_dict()
     assert {"mean_dte_rms_change_pct", "mean_x13_1x_change_db",
             "mean_x13_2x_change_db"} <= set(JSON_KEYS) <= set(out)

@@ -53,7 +53,8 @@ def _untrained_agent(tmp_path, env, **kwargs):
 
 def test_without_the_extra_every_entry_point_names_it_in_one_sentence(monkeypatch, tmp_path, capsys):
     import agents.learning.training as tr
-    from agents import benchmark, jobs
+    from agents.benchmark import driver as benchmark
+    from agents.benchmark import jobs
 
     monkeypatch.setattr(tr, "sb3_contrib_available", lambda: False)
     msg = r"`algo` 'ppo_lstm' \(RecurrentPPO\) needs the optional extra gear-env\[recurrent\]"
@@ -226,7 +227,8 @@ def test_a_sampled_recurrent_policy_twin_draws_the_same_noise(tmp_path):
 
 def test_a_benchmark_job_trains_checkpoints_and_scores_ppo_lstm(tmp_path, monkeypatch):
     _contrib()
-    from agents import benchmark, jobs
+    from agents.benchmark import driver as benchmark
+    from agents.benchmark import jobs
     from agents.benchmark.curves import checkpoints
     from agents.evaluate import SB3Agent
     from gear_env import suite

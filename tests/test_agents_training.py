@@ -174,13 +174,15 @@ def test_train_py_shim_exits_2_with_one_line(tmp_path):
 @pytest.mark.slow
 def test_ppo_default_budget_reaches_the_targets(tmp_path):
     """The issue's targets at ω0 = 1.2, variance = 0.00522, frequency control, 10 seeds."""
-    from agents.evaluate import evaluate
+    from agents.envs import make_env
+    from agents.evaluate import evaluate, parse_agent
 
     res = train("ppo", out=tmp_path / "ppo", progress_bar=False)
     assert res.train_seconds <= 600
-    ppo = evaluate(f"sb3:{res.out}", episodes=10)
-    free = evaluate("no-control", episodes=10)
-    static = evaluate("static-detuning", episodes=10)
+    env = make_env("gear_env/HelicalGear-v0")
+    ppo = evaluate(parse_agent(f"sb3:{res.out}", env), env=env, episodes=10)
+    free = evaluate(parse_agent("no-control", env), env=env, episodes=10)
+    static = evaluate(parse_agent("static-detuning", env), env=env, episodes=10)
     assert ppo.regular_fraction >= 0.8
     assert free.regular_fraction <= 0.2
     assert ppo.mean_effort < static.mean_effort
@@ -215,17 +217,19 @@ def test_small_ppo_learns_to_regularise_the_noise_free_chaotic_window(tmp_path):
     Margin: the median is 0.2 (two episodes) above the 0.6 bound, and every seed is;
     the old single-seed test (24,576 steps) once measured 0.4.
     """
-    from agents.evaluate import evaluate
+    from agents.envs import make_env
+    from agents.evaluate import evaluate, parse_agent
 
     kw = {"variance": 0.0, "omega0": (1.19, 1.23)}
+    env = make_env("gear_env/HelicalGear-v0", kw)
     fractions, efforts = [], []
     for seed in (0, 1, 2):
         res = train("ppo", out=tmp_path / f"ppo{seed}", env_kwargs=kw, timesteps=102_400, seed=seed,
                     progress_bar=False, tensorboard=False, eval_freq=10**9, save_freq=10**9)
-        ppo = evaluate(f"sb3:{res.out}", env_kwargs=kw, episodes=10)
+        ppo = evaluate(parse_agent(f"sb3:{res.out}", env), env=env, episodes=10)
         fractions.append(ppo.regular_fraction)
         efforts.append(ppo.mean_effort)
-    free = evaluate("no-control", env_kwargs=kw, episodes=10)
+    free = evaluate(parse_agent("no-control", env), env=env, episodes=10)
     median = float(np.median(fractions))
     assert free.regular_fraction <= 0.2
     assert median >= 0.6 and median >= free.regular_fraction + 0.5, fractions

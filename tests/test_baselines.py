@@ -15,7 +15,7 @@ from agents.controllers import best_constant as bc
 from agents.controllers import ogy_delay as od
 from agents.controllers.extremum_seeking import ExtremumSeeker, ExtremumSeeking
 from agents.controllers.tuning import check_tuning_seeds, train_env_of
-from agents.evaluate import evaluate, main
+from agents.evaluate import evaluate, main, parse_agent
 from gear_env import suite
 
 ENV_ID = "gear_env/HelicalGear-v0"
@@ -151,12 +151,11 @@ def test_best_constant_picks_the_regularising_rail_on_the_train_seeds(tmp_path, 
     res = evaluate(ctl, env=env, episodes=2, seed=1_000_000)
     assert res.regular_fraction == 1.0 and res.agent["action"] == [-1.0]
     # The choice is cached: in the process, and in the file for a new process.
-    import agents.evaluate as ev
 
     def fail(*a, **k):
         raise AssertionError("the cached choice was evaluated again")
 
-    monkeypatch.setattr(ev, "evaluate", fail)
+    monkeypatch.setattr(bc, "evaluate", fail)  # the judge best-constant tunes with
     again = bc.BestConstant(EnvInfo.from_env(env), env=env, grid=[-1.0, 0.0, 1.0], episodes=2)
     assert again.action.tolist() == [-1.0]
     bc.clear_cache()
@@ -204,7 +203,7 @@ def test_ogy_delay_holds_the_noise_free_orbit_where_no_control_is_chaotic(held):
     env, ctl, _, _ = held
     # Variance 0: every seed is the same episode, so one episode is the distribution.
     res = evaluate(ctl, env=env, episodes=1, seed=1_000_000)
-    free = evaluate("no-control", env=env, episodes=1, seed=1_000_000)
+    free = evaluate(parse_agent("no-control", env), env=env, episodes=1, seed=1_000_000)
     assert free.regular_fraction == 0.0 and free.mean_lyapunov > 0.01
     assert res.regular_fraction == 1.0 and res.mean_lyapunov < 0.0
     ep = res.per_episode[0]
@@ -240,5 +239,5 @@ def test_ogy_delay_needs_only_the_x13_sensor():
     # observe="x13": the observation holds the x13 samples, the action and ω0, nothing
     # else; the learning phase and the hold are the same as with the full observation.
     env = _env(observe="x13")
-    res = evaluate("ogy-delay", env=env, episodes=1, seed=1_000_000)
+    res = evaluate(parse_agent("ogy-delay", env), env=env, episodes=1, seed=1_000_000)
     assert res.regular_fraction == 1.0 and res.agent["period"] == 4

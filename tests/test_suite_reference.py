@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from agents import suite_reference as sr
+from agents.benchmark import suite_reference as sr
 from gear_env import suite
 
 
@@ -111,7 +111,7 @@ def test_evaluate_prints_the_normalized_score_of_a_suite_id(capsys):
 
 
 def test_suite_tasks_score_with_the_suite_normaliser():
-    from agents import jobs
+    from agents.benchmark import jobs
 
     task = next(t for t in jobs.suite_tasks(version=0) if t.name == "Fixed-test")
     refs = suite.references()["references"][task.test_env_id]

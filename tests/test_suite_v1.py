@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from agents.benchmark import feasibility as fz
-from agents import suite_reference as sr
+from agents.benchmark import suite_reference as sr
 from gear_env import suite
 
 FEASIBILITY = Path(__file__).resolve().parents[1] / "docs" / "results" / "feasibility.json"

@@ -13,7 +13,7 @@ means and the wall time; per task and test split the normalisation references:
 controller reaches ``OPEN_THRESHOLD`` is labelled "open".
 
 The controllers: no-control, random, static-detuning, delayed-feedback (the gains of
-``agents.benchmark.suite_reference.DELAYED_FEEDBACK``), max-damping where the control is damping, and
+``DELAYED_FEEDBACK``), max-damping where the control is damping, and
 OGY on the Fixed task only: OGY is designed per ω0 on the noise-free map (a design per
 episode under an ω0 range or profile is minutes each) and needs the privileged
 14-state, which only the Fixed task's full observation setting leaves meaningful.
@@ -260,7 +260,7 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
 #: The observation-only baselines a learned v1 agent must beat (issue 20, item 5).
 #: ``best-constant`` and ``ogy-delay`` tune on the task's train split (training seeds,
 #: ``agents.controllers.tuning``); ``delayed-feedback`` runs v0's gains
-#: (``agents.benchmark.suite_reference.DELAYED_FEEDBACK``) and ``extremum-seeking`` its defaults: neither tunes.
+#: (``DELAYED_FEEDBACK`` above) and ``extremum-seeking`` its defaults: neither tunes.
 V1_BASELINES = ("best-constant", "ogy-delay", "delayed-feedback", "extremum-seeking")
 
 
