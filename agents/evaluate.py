@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from agents.controllers import CONTROLLER_NAMES, PRIVILEGED_NAMES, EnvInfo, make_controller
 from agents.envs import (
@@ -92,8 +93,6 @@ class SB3Agent:
     torch_policy = True
 
     def __init__(self, path: str | os.PathLike):
-        import yaml  # PyYAML comes with the `train` extra (SB3 runs), not with the env
-
         p = Path(path)
         zip_path = p if p.suffix == ".zip" else p / "model.zip"
         if not zip_path.is_file():

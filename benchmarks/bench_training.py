@@ -91,7 +91,8 @@ def train_rate(algo: str, env_id: str, hyperparams: dict, steps: int, warmup: in
 
 
 def main() -> None:
-    from agents.learning.training import load_hyperparams, sbx_available
+    from agents.learning.training import sbx_available
+    from agents.learning.zoo import load_hyperparams
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--env", default="gear_env/Fixed-train-v0", help="suite task (train split)")

@@ -89,7 +89,7 @@ def test_the_default_benchmark_agents_leave_out_the_extra():
 
 
 def test_the_yml_has_ppo_entries_with_an_lstm_policy():
-    from agents.learning.training import load_hyperparams, split_hyperparams
+    from agents.learning.zoo import load_hyperparams, split_hyperparams
 
     ppo = yaml.safe_load((HYPERPARAMS / "ppo.yml").read_text())
     lstm = yaml.safe_load((HYPERPARAMS / "ppo_lstm.yml").read_text())

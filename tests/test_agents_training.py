@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from agents.learning.training import load_hyperparams, split_hyperparams, train
+from agents.learning.training import train
+from agents.learning.zoo import load_hyperparams, split_hyperparams
 
 ROOT = Path(__file__).resolve().parents[1]
 # Tiny networks and rollouts so that each smoke run takes a few seconds.

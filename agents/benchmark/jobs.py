@@ -28,7 +28,8 @@ from agents.benchmark.suite_reference import DELAYED_FEEDBACK, V1_BASELINES
 from agents.controllers import EnvInfo, make_controller
 from agents.envs import ALGOS, DEFAULT_ENV_ID, HELD_OUT_SEED, make_env
 from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate, parse_agent
-from agents.learning.training import load_hyperparams, train
+from agents.learning.training import train
+from agents.learning.zoo import load_hyperparams
 from gear_env import _validate as v
 from gear_env import suite
 from gear_env.parallel import atomic_write_bytes

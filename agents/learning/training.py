@@ -1,9 +1,12 @@
 """SB3 training for ``gear_env/HelicalGear-v0``: hyperparameters, env, callbacks, resume.
 
 ``train(...)`` is the whole of ``train.py``. It reads the algorithm's entry from
-``agents/learning/hyperparams/<algo>.yml`` (rl-baselines3-zoo format, keyed by env id, so that
-``rl_zoo3 train --gym-packages gear_env -c agents/learning/hyperparams/ppo.yml`` reads the same
-numbers), trains on the native vector env through its SB3 adapter, and writes::
+``agents/learning/hyperparams/<algo>.yml`` (rl-baselines3-zoo format, keyed by env id, so
+that ``python -m rl_zoo3.train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages
+gear_env -conf agents/learning/hyperparams/ppo.yml`` reads the same numbers;
+tests/test_rl_zoo.py runs it), merged with our trainer's own keys from
+``<algo>.train.yml`` (:mod:`agents.learning.zoo`), trains on the native vector env through
+its SB3 adapter, and writes::
 
     DIR/model.zip            the final model
     DIR/vecnormalize.pkl     the VecNormalize statistics, when the entry sets ``normalize``
@@ -47,25 +50,8 @@ from agents.envs import (
     parse_env_kwargs,
 )
 from agents.learning.rewards import INFO_KEYS
+from agents.learning.zoo import load_hyperparams, split_hyperparams
 from gear_env import _validate as v
-
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
-
-# Keys of a zoo entry that are not constructor arguments of the SB3 algorithm.
-_META_KEYS = (
-    "n_timesteps",
-    "n_envs",
-    "normalize",
-    "env_kwargs",
-    "noise_type",
-    "noise_std",
-    "policy",
-    "eval_freq",
-    "eval_episodes",
-    "save_freq",
-    "vec_env_wrapper",
-    "backend",
-)
 
 #: Implementations of the algorithms: SB3 (PyTorch, the default) and SBX (JAX, the
 #: optional extra ``gear-env[sbx]``; SAC, TD3 and PPO only).
@@ -177,138 +163,6 @@ def resolve_backend(requested: Any) -> str:
                       f"SB3 (PyTorch) instead.", stacklevel=2)
         return "sb3"
     return backend
-
-
-def load_hyperparams(
-    algo: str, env_id: str = DEFAULT_ENV_ID, *, path: str | os.PathLike | None = None
-) -> dict[str, Any]:
-    """Read the zoo entry of ``env_id`` from ``agents/learning/hyperparams/<algo>.yml``.
-
-    Args:
-        algo: One of ``ALGOS``.
-        env_id: The key of the entry.
-        path: Another yml file in the same format.
-
-    Returns:
-        The raw entry (strings such as ``lin_3e-4`` and ``dict(net_arch=[64])`` kept).
-    """
-    v.choice("algo", algo, ALGOS)
-    file = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
-    if not file.is_file():
-        raise ValueError(f"`hyperparams` must be an existing yml file, got {str(file)!r}.")
-    with open(file) as fh:
-        table = yaml.safe_load(fh) or {}
-    if env_id in table:
-        return dict(table[env_id])
-    if "default" in table:
-        return dict(table["default"])
-    raise ValueError(
-        f"`env` must have an entry in {file.name}, got {env_id!r} (entries: {', '.join(table)})."
-    )
-
-
-def _schedule(name: str, value: Any):
-    """Zoo schedules: ``lin_X`` decays linearly from X to 0; a number is constant."""
-    if isinstance(value, str):
-        m = re.fullmatch(r"lin_([0-9.eE+-]+)", value.strip())
-        if m is None:
-            raise ValueError(f"`{name}` must be a number or 'lin_<number>', got {value!r}.")
-        start = float(m.group(1))
-        return lambda progress_remaining: progress_remaining * start
-    return float(value)
-
-
-def _eval_python(name: str, text: Any) -> Any:
-    """Evaluate a zoo string such as ``dict(net_arch=[64, 64])`` in a small namespace."""
-    if not isinstance(text, str):
-        return text
-    import torch  # optional (the `train` extra): torch loads only when a model is trained or loaded
-
-    namespace = {"dict": dict, "nn": torch.nn, "th": torch, "__builtins__": {}}
-    try:
-        return eval(text, namespace)  # noqa: S307 - the zoo's own format; namespace restricted
-    except Exception as exc:
-        raise ValueError(f"`{name}` must be a Python expression like dict(...), got {text!r}.") from exc
-
-
-def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str, Any], dict]:
-    """Turn a zoo entry into (SB3 constructor kwargs, meta settings).
-
-    Args:
-        raw: The entry, after overrides.
-        n_actions: The action dimension (for ``noise_type``).
-
-    Returns:
-        ``(model_kwargs, meta)`` where meta has ``n_timesteps``, ``n_envs``, ``policy``,
-        ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
-        ``eval_freq``, ``eval_episodes`` and ``save_freq``.
-    """
-    # optional (the `train` extra): SB3 loads only when training
-    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
-
-    raw = dict(raw)
-    meta: dict[str, Any] = {
-        "n_timesteps": v.integer_at_least("n_timesteps", float(raw.get("n_timesteps", 0)), 1),
-        "n_envs": v.integer_at_least("n_envs", raw.get("n_envs", 1), 1),
-        "policy": raw.get("policy", "MlpPolicy"),
-        "env_kwargs": dict(raw.get("env_kwargs") or {}),
-        "eval_freq": v.integer_at_least("eval_freq", raw.get("eval_freq", 10_000), 1),
-        "eval_episodes": v.integer_at_least("eval_episodes", raw.get("eval_episodes", 5), 1),
-        "save_freq": v.integer_at_least("save_freq", raw.get("save_freq", 50_000), 1),
-    }
-    meta["vec_env_wrapper"] = _wrapper_specs(raw.get("vec_env_wrapper"))
-    norm = raw.get("normalize", False)
-    if isinstance(norm, str):
-        norm = _eval_python("normalize", norm)
-    if norm is True:
-        norm = {}
-    meta["normalize"] = dict(norm) if isinstance(norm, Mapping) else None
-    if meta["normalize"] is not None and "gamma" in raw:
-        meta["normalize"]["gamma"] = float(raw["gamma"])  # the zoo does the same
-
-    kwargs = {k: val for k, val in raw.items() if k not in _META_KEYS}
-    for key in ("learning_rate", "clip_range", "clip_range_vf"):
-        if key in kwargs:
-            kwargs[key] = _schedule(key, kwargs[key])
-    if "policy_kwargs" in kwargs:
-        kwargs["policy_kwargs"] = _eval_python("policy_kwargs", kwargs["policy_kwargs"])
-    if "train_freq" in kwargs and isinstance(kwargs["train_freq"], list):
-        kwargs["train_freq"] = tuple(kwargs["train_freq"])
-    noise_type = raw.get("noise_type")
-    if noise_type is not None:
-        sigma = float(raw.get("noise_std", 0.1)) * np.ones(n_actions)
-        mean = np.zeros(n_actions)
-        if noise_type == "normal":
-            kwargs["action_noise"] = NormalActionNoise(mean, sigma)
-        elif noise_type == "ornstein-uhlenbeck":
-            kwargs["action_noise"] = OrnsteinUhlenbeckActionNoise(mean, sigma)
-        else:
-            raise ValueError(
-                f"`noise_type` must be 'normal' or 'ornstein-uhlenbeck', got {noise_type!r}."
-            )
-    return kwargs, meta
-
-
-def _wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
-    """The zoo's ``vec_env_wrapper``: a class path, or a list of paths / {path: kwargs}."""
-    if spec is None:
-        return []
-    items = spec if isinstance(spec, list) else [spec]
-    out = []
-    for item in items:
-        if isinstance(item, Mapping):
-            (path, kwargs), = item.items()
-        else:
-            path, kwargs = item, {}
-        module, _, name = str(path).rpartition(".")
-        try:
-            cls = getattr(importlib.import_module(module), name)
-        except (ImportError, AttributeError, ValueError):
-            raise ValueError(
-                f"`vec_env_wrapper` must name an importable class, got {path!r}."
-            ) from None
-        out.append((cls, dict(kwargs or {})))
-    return out
 
 
 def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: int,

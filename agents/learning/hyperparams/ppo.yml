@@ -28,10 +28,6 @@ gear_env/HelicalGear-v0: &gear
   max_grad_norm: 0.5
   # ReLU: torch's tanh was ~1/3 of the update's time on this CPU.
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0, activation_fn=nn.ReLU)"
-  # EvalCallback / CheckpointCallback periods in env-steps: rare enough not to slow
-  # training, often enough for agents.benchmark.curves' log-spaced checkpoints.
-  eval_freq: 100000
-  save_freq: 100000
   # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
   # with the effort weighted 0.3 (the dispersion reward alone hardly separates regular
   # from chaotic motion at variance 0.00522). It is the env's own reward="lyapunov",

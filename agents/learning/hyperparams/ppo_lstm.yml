@@ -35,8 +35,6 @@ gear_env/HelicalGear-v0: &gear
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(lstm_hidden_size=64, net_arch=[64], log_std_init=-1.0, activation_fn=nn.ReLU, ortho_init=False)"
-  eval_freq: 100000
-  save_freq: 100000
   # Training reward: the env's own reward="lyapunov" with ppo.yml's weights (see there).
   env_kwargs:
     reward: lyapunov

@@ -2,11 +2,10 @@
 # n_timesteps is the suite's standard budget (200k env-steps). 64 envs in one native
 # vector env with 16 gradient steps per vector step keep the previous entry's ratio of
 # one gradient step per 4 transitions (4 envs, 1 gradient step) at far fewer Python
-# round trips; backend: sbx trains with SBX (JAX; the extra gear-env[sbx]) and falls
+# round trips; sac.train.yml's backend: sbx trains with SBX (JAX; the extra gear-env[sbx]) and falls
 # back to SB3 with a warning where it is not installed. benchmarks/bench_training.py
 # measures SB3 and SBX with this entry against the previous one in the same run.
 gear_env/HelicalGear-v0: &gear
-  backend: sbx
   n_envs: 64
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
@@ -21,8 +20,6 @@ gear_env/HelicalGear-v0: &gear
   gradient_steps: 16
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
-  eval_freq: 50000
-  save_freq: 25000
   # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
   # with the effort weighted 0.3 (the dispersion reward alone hardly separates regular
   # from chaotic motion at variance 0.00522). It is the env's own reward="lyapunov",
