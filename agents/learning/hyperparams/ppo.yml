@@ -1,6 +1,7 @@
-# PPO for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format:
+# PPO for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format (only keys rl-zoo3 knows;
+# our trainer's own keys are in ppo.train.yml; tests/test_rl_zoo.py runs every shipped yml):
 #   python train.py --algo ppo --env gear_env/HelicalGear-v0 --out runs/ppo
-#   rl_zoo3 train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
+#   python -m rl_zoo3.train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
 #       -conf agents/learning/hyperparams/ppo.yml
 # Massively parallel PPO (Rudin et al. 2021): many envs in one native vector env, short
 # rollouts, few epochs of large minibatches. n_timesteps is the suite's standard budget

@@ -1,7 +1,7 @@
 # RecurrentPPO (sb3-contrib, the extra gear-env[recurrent]) for gear_env/HelicalGear-v0,
 # in rl-baselines3-zoo's format (its name there is ppo_lstm too):
 #   python train.py --algo ppo_lstm --env gear_env/Sensing-train-small-v1 --out runs/lstm
-#   rl_zoo3 train --algo ppo_lstm --env gear_env/Sensing-train-small-v1 --gym-packages \
+#   python -m rl_zoo3.train --algo ppo_lstm --env gear_env/Sensing-train-small-v1 --gym-packages \
 #       gear_env -conf agents/learning/hyperparams/ppo_lstm.yml
 # An LSTM policy (and critic) for the partially observed tasks: under Sensing the agent
 # sees a window of noisy x13 readings through a rate-limited actuator, under Plant the

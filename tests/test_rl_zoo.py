@@ -1,0 +1,76 @@
+"""rl-zoo3 reads every shipped hyperparameter yml (issue 25): ``rl_zoo3.train`` itself trains
+each algorithm's entry for a few hundred steps and saves a model.
+
+Our trainer's own keys (``backend``, ``eval_freq``, ``save_freq``) are not in these files but
+in ``<algo>.train.yml`` beside them (``agents.learning.zoo``): rl-zoo3 hands every key it
+does not know to the algorithm's constructor, which rejected them before.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytest.importorskip("rl_zoo3", reason="rl-zoo3 comes with the `dev` extra")
+
+ROOT = Path(__file__).resolve().parents[1]
+HYPERPARAMS = ROOT / "agents" / "learning" / "hyperparams"
+ENV_ID = "gear_env/HelicalGear-v0"
+# Few envs, short rollouts and a small replay: the entry's own values for everything else.
+TINY = {
+    "ppo": ["n_envs:2", "n_steps:64", "batch_size:64"],
+    "ppo_lstm": ["n_envs:2", "n_steps:32", "batch_size:64"],
+    "a2c": ["n_envs:2"],
+    "sac": ["n_envs:2", "learning_starts:64", "batch_size:32", "buffer_size:1000", "gradient_steps:1"],
+    "td3": ["n_envs:2", "learning_starts:64", "batch_size:32", "buffer_size:1000"],
+}
+# All algorithms in one process (one import of torch, SB3 and numba), each through
+# rl_zoo3.train's own command line; a failure ends the process with its exit code.
+RUNNER = """
+import json, sys
+from rl_zoo3.train import train
+for argv in json.loads(sys.argv[1]):
+    sys.argv = ["rl_zoo3.train", *argv]
+    train()
+"""
+
+
+def _argv(algo: str, log: Path) -> list[str]:
+    return ["--algo", algo, "--env", ENV_ID, "--gym-packages", "gear_env",
+            "-conf", str(HYPERPARAMS / f"{algo}.yml"), "-n", "256", "--seed", "0",
+            "--eval-freq", "-1", "--log-folder", str(log), "--hyperparams", *TINY[algo]]
+
+
+def test_rl_zoo3_trains_every_shipped_entry(tmp_path):
+    algos = [a for a in TINY if a != "ppo_lstm" or _has("sb3_contrib")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]),
+        "NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    run = subprocess.run([sys.executable, "-c", RUNNER,
+                          json.dumps([_argv(a, tmp_path) for a in algos])],
+                         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    for algo in algos:
+        run_dir = tmp_path / algo / f"{ENV_ID.replace('/', '-')}_1"
+        assert (run_dir / f"{ENV_ID.replace('/', '-')}.zip").stat().st_size > 0, algo
+        # rl-zoo3 trained with our entry: its saved hyperparameters are the yml's, with
+        # the overrides above.
+        saved = yaml.load((run_dir / ENV_ID.replace("/", "-") / "config.yml").read_text(),
+                          Loader=yaml.UnsafeLoader)
+        used = dict(saved)
+        entry = yaml.safe_load((HYPERPARAMS / f"{algo}.yml").read_text())[ENV_ID]
+        assert used["gamma"] == entry["gamma"] and used["policy_kwargs"] == entry["policy_kwargs"], algo
+        assert used["n_envs"] == 2, algo
+        assert not {"backend", "eval_freq", "save_freq"} & set(used), algo
+
+
+def _has(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
