@@ -49,6 +49,7 @@ from typing import Any
 import gymnasium as gym
 from tqdm.auto import tqdm
 
+import gear_env  # noqa: F401  (registers the suite)
 from agents.benchmark import feasibility as fz
 from agents.controllers import CONTROLLER_READS, EnvInfo, make_controller
 from agents.envs import ALGOS
@@ -96,8 +97,6 @@ def _build(name: str, options: dict[str, Any], env):
 
 def evaluate_pair(split, name: str, options: dict[str, Any], episodes: int) -> dict[str, Any]:
     """One controller on one split: the JSON record."""
-    import gear_env  # noqa: F401  (registers the suite)
-
     env = gym.make(split.id)
     try:
         agent = _build(name, options, env)
@@ -279,8 +278,6 @@ def evaluate_v1_baseline(split, name: str, episodes: int) -> dict[str, Any]:
     then judged in the closed loop over ``episodes`` episodes from the split's
     ``eval_seed``.
     """
-    import gear_env  # noqa: F401  (registers the suite)
-
     options = v1_baseline_options(split, name)
     env = gym.make(split.id)
     try:

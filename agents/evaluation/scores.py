@@ -246,7 +246,7 @@ def evaluate(
     own_env = env is None
     if own_env:
         env = make_env(env_id, env_kwargs)
-    from tqdm.auto import tqdm  # optional (progress bars); imported when an evaluation runs
+    from tqdm.auto import tqdm  # keeps `import agents` light (tqdm.auto probes for notebooks)
 
     eps = []
     for i in tqdm(range(episodes), desc="evaluate", disable=not progress, leave=False):

@@ -47,6 +47,7 @@ from agents.envs import (
     TRAIN_EVAL_SEED_OFFSET,
     check_env_id,
     check_env_kwargs,
+    make_env,
     parse_env_kwargs,
 )
 from agents.learning.rewards import INFO_KEYS
@@ -520,8 +521,6 @@ def main(argv: list[str] | None = None) -> int:
             if getattr(args, name) is not None:
                 v.integer_at_least(f"--{name.replace('_', '-')}", getattr(args, name), 1)
         # Build one env first: a bad keyword or value fails here, before torch loads.
-        from agents.envs import make_env
-
         make_env(args.env, env_kwargs).close()
         result = train(
             args.algo,
