@@ -20,15 +20,13 @@ Reference: R. Agarwal, M. Schwarzer, P. S. Castro, A. Courville, M. G. Bellemare
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-import types
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rliable import library, metrics
 
 from gear_env.analysis.plotting import pyplot, save_figure
 
@@ -36,27 +34,6 @@ from gear_env.analysis.plotting import pyplot, save_figure
 #: 5 runs × 20 tasks (rliable's own default is 50000, for the paper's figures).
 DEFAULT_REPS = 2000
 CONFIDENCE = 0.95
-
-
-def _rliable():
-    """``(library, metrics)`` of rliable.
-
-    rliable imports ``arch.bootstrap``; arch < 8 fails to import under pandas 3 (its
-    univariate models call a pandas decorator that changed). The bootstrap module does
-    not need those models, so on that failure it is loaded without ``arch/__init__``.
-    """
-    try:
-        from rliable import library, metrics
-    except TypeError:
-        for name in [m for m in sys.modules if m == "arch" or m.startswith("arch.")]:
-            del sys.modules[name]
-        spec = importlib.util.find_spec("arch")
-        pkg = types.ModuleType("arch")
-        pkg.__path__ = list(spec.submodule_search_locations)
-        pkg.__spec__ = spec
-        sys.modules["arch"] = pkg
-        from rliable import library, metrics
-    return library, metrics
 
 
 def _check(scores: Mapping[str, Any]) -> dict[str, np.ndarray]:
@@ -97,7 +74,6 @@ class _GlobalSeed:
 
 
 def _interval(score_dict, func, reps, seed):
-    library, _ = _rliable()
     with _GlobalSeed(seed):
         return library.get_interval_estimates(
             score_dict, func, reps=reps, confidence_interval_size=CONFIDENCE,
@@ -116,7 +92,6 @@ def aggregate(scores: Mapping[str, Any], *, reps: int = DEFAULT_REPS, seed: int 
         ``{agent: {"iqm", "iqm_ci": [lo, hi], "mean", "mean_ci", "optimality_gap",
         "optimality_gap_ci", "runs", "tasks"}}``.
     """
-    _, metrics = _rliable()
     data = _check(scores)
 
     def func(x):
@@ -140,7 +115,6 @@ def aggregate(scores: Mapping[str, Any], *, reps: int = DEFAULT_REPS, seed: int 
 def performance_profiles(scores: Mapping[str, Any], taus: Sequence[float], *,
                          reps: int = DEFAULT_REPS, seed: int = 0) -> dict[str, dict[str, list]]:
     """Score distributions: the fraction of runs scoring above each τ, with 95 % bands."""
-    library, _ = _rliable()
     data = _check(scores)
     with _GlobalSeed(seed):  # rliable's profile bootstrap takes no random_state
         point, ci = library.create_performance_profile(data, np.asarray(taus, dtype=float), reps=reps)
@@ -152,7 +126,6 @@ def performance_profiles(scores: Mapping[str, Any], taus: Sequence[float], *,
 def probability_of_improvement(scores: Mapping[str, Any], pairs: Sequence[tuple[str, str]], *,
                                reps: int = DEFAULT_REPS, seed: int = 0) -> dict[str, dict[str, Any]]:
     """P(X > Y) (ties count ½, averaged over tasks) for each pair, with a 95 % CI."""
-    _, metrics = _rliable()
     data = _check(scores)
     out = {}
     for x, y in pairs:
