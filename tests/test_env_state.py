@@ -153,7 +153,7 @@ def test_vector_step_before_reset_raises_reset_needed():
         ({"warmup_periods": 0}, "warmup_periods"),
         ({"warmup_periods": 2, "periods_per_step": 3}, "warmup_periods"),
         ({"run_up": (0.5, 9.0)}, r"run_up\[1\]"),
-        ({"reward": "return"}, "reward"),
+        ({"reward": "returns"}, "reward"),
     ],
 )
 def test_out_of_range_operating_values_are_refused_at_construction(kwargs, needle):

@@ -121,6 +121,21 @@ class HelicalGearEnv(CoreAccess, gym.Env):
     ``agents.rewards.LyapunovReward`` (the SB3 wrapper) as an env option, for any
     client; ``-1 - effort_weight - 2 lyapunov_weight ≤ r ≤ 2 lyapunov_weight``.
 
+    ``reward="return"`` (**observation-only**: a dense training signal from what the
+    agent observes): ``r = -R - effort_weight · effort`` with the period-p return residual
+
+        R = min_{p = 1 .. p_max} || z_t - z_{t-p} ||_2,   p_max = min(8, K + P - 1)
+
+    (8 at the defaults), where z_j is Poincaré point j in the observation's scaling,
+    exactly as the observation holds it: ((x13 - 0.75) / 0.5, (x14 - 0.15) / 0.5), each
+    clipped to ±5 and rounded to float32; with ``observe="x13"`` the one coordinate
+    (x13 + ε - 0.75) / 0.5 of the noisy reading. The points compared are those of the
+    agent's last two observations (the newest K + P), so it needs
+    ``periods_per_step ≤ history``. R = 0 on a period-p orbit, p ≤ 8 (the newest point
+    repeats one seen p steps back), R > 0 otherwise; R ≤ 10 √2 (10 for "x13"), so
+    ``-10√2 - effort_weight ≤ r ≤ 0``. No state of its own: the window and the sensor
+    noise of the readings (``EnvState.win``, ``snoise``) carry it across get/set_state.
+
     ## Starting State
 
     All 14 states zero at θ = 0 (MODEL.md), then ``warmup_periods`` uncontrolled mesh
@@ -210,8 +225,8 @@ class HelicalGearEnv(CoreAccess, gym.Env):
       the applied action.
     - ``observe_plant``: False (default) or True: append the drawn plant to the
       observation (see Observation Space; needs ``plant``).
-    - ``reward``: "dispersion" (default) or "lyapunov" (privileged, see Rewards);
-      ``lyapunov_weight`` (1).
+    - ``reward``: "dispersion" (default), "lyapunov" (privileged) or "return"
+      (observation-only), see Rewards; ``lyapunov_weight`` (1).
     - ``render_mode``: None, "rgb_array" or "human".
 
     Operating values are refused at construction outside the range where the model is
@@ -241,7 +256,8 @@ class HelicalGearEnv(CoreAccess, gym.Env):
       ``plant``, ``observe``/``sensor_noise`` and ``rate_limit`` (the task suite's,
       ``gear_env.suite``) were added, with ``EnvState`` fields ``plant``, ``srng`` and
       ``snoise``; at their defaults nothing changes. ``observe_plant`` (default False:
-      nothing changes) appends the drawn plant to the observation.
+      nothing changes) appends the drawn plant to the observation. ``reward="return"``
+      (the observation-only return residual) was added; the default reward is unchanged.
 
     ## Example
 

@@ -75,7 +75,8 @@ class EnvState:
             the defaults' values when ``plant=`` is not used.
         srng: The n generators of the sensor noise of ``observe="x13"`` (seeded from
             ``np_random`` at reset, a stream apart from Δω's; None otherwise).
-        snoise: (n, K) the sensor noise of the K x13 readings in the observation.
+        snoise: (n, K) the sensor noise of the K x13 readings in the observation
+            (reward="return" compares the step's new readings with these).
     """
 
     x: np.ndarray
@@ -212,6 +213,13 @@ class Core:
         self.coef = params.pack()
         self.state = EnvState.empty(cfg, n, self.coef)
         self.reward_mode = sc.REWARDS.index(reward)
+        if reward == "return" and cfg.periods_per_step > cfg.history:
+            # Its points must be ones the agent saw: those of its last two observations.
+            raise ValueError(
+                f"`reward='return'` needs periods_per_step <= history (it compares only "
+                f"observed Poincaré points), got periods_per_step={cfg.periods_per_step} "
+                f"and history={cfg.history}."
+            )
         self.lyapunov_weight = float(lyapunov_weight)
         self.limit = int(limit)
         self.parallel = bool(parallel)
@@ -229,16 +237,19 @@ class Core:
         self.sensed = cfg.observe == "x13"
         self.full_obs = (np.zeros((n, cfg.full_obs_dim), dtype=np.float32) if self.sensed
                          else None)
+        # The sensor noise of a step's new x13 readings, drawn before the core runs (its
+        # reward="return" reads them) and shifted into EnvState.snoise after it.
+        self.snew = np.zeros((n, min(p, cfg.history) if self.sensed else 0))
         mode, rho, q_ou, _ = cfg.noise_args
         self.step_cfg = sc.StepConfig(
             mode=cfg.mode, max_det=cfg.max_detuning, max_damp=cfg.max_damping,
             noise_mode=mode, rho=rho, q_ou=q_ou, tabs=self.tables,
             n_steps=cfg.steps_per_period, k_hist=cfg.history, n_win=cfg.dispersion_window,
-            effort_weight=cfg.effort_weight, reward_mode=self.reward_mode,
+            sensed=self.sensed, effort_weight=cfg.effort_weight, reward_mode=self.reward_mode,
             lyap_weight=self.lyapunov_weight, limit=self.limit,
         )
         self.work = sc.StepWork(a_in=self.a_in, pts=self.pts, ypts=self.ypts,
-                                ratios=self.ratios)
+                                ratios=self.ratios, snew=self.snew)
         # The compiled entry point of each step function for this core's argument types
         # (`sc.entry_point`: fixed for a core's life), filled at the first call.
         self._entries: dict = {}
@@ -373,7 +384,7 @@ class Core:
         else:
             fn = sc.step_serial
         st = sc.StepState(s.x, s.y, s.a, s.win, self.full_obs if self.sensed else s.obs,
-                          s.omega0, s.omega0_n, s.t, s.coef, s.tab_index, s.kpi)
+                          s.omega0, s.omega0_n, s.t, s.coef, s.tab_index, s.kpi, s.snoise)
         noise = sc.NoiseStream(s.z, s.zlen, s.zpos, s.sd, s.prev)
         out = sc.StepOut(rewards, terminated, truncated, s.d, s.period, s.diverged, s.rate,
                          s.effort, s.dxi, s.omegas, s.delta, s.omegas_step, self.status)
@@ -402,7 +413,14 @@ class Core:
             for i in np.flatnonzero(active):
                 s.omega0[i] = cfg.omega0_at(int(s.t[i]) + 1, s.episode_omega0[i])
                 s.omega0_n[i] = omega0_obs(s.omega0[i])
-        if self.parallel and not np.isfinite(self.a_in[active]).all():
+        finite = np.isfinite(self.a_in[active]).all()
+        m = min(cfg.periods_per_step, cfg.history)
+        if self.sensed and finite:
+            # The new readings' noise first (its own generator, so the same draws as
+            # after the step); a refused action draws none.
+            for i in np.flatnonzero(active):
+                self.snew[i] = s.srng[i].normal(0.0, cfg.sensor_noise, m)
+        if self.parallel and not finite:
             bad = np.flatnonzero(~np.isfinite(self.a_in).all(axis=1) & active)
             n_refill, n_bad = 0, bad.size
         else:
@@ -420,10 +438,9 @@ class Core:
                 self.draw(i, self.a_in[i], s.delta[i], s.omegas[i], s.omegas_step[i])
             self.run(refill, False, rewards, terminated, truncated)
         if self.sensed:
-            m = min(cfg.periods_per_step, cfg.history)
             for i in np.flatnonzero(active):
                 s.snoise[i, : cfg.history - m] = s.snoise[i, m:].copy()
-                s.snoise[i, cfg.history - m :] = s.srng[i].normal(0.0, cfg.sensor_noise, m)
+                s.snoise[i, cfg.history - m :] = self.snew[i]
                 sense(cfg, s, i)
 
     def episode_params(self, i: int = 0) -> ModelParams:

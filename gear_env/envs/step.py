@@ -40,20 +40,22 @@ from gear_env.noise import MIN_FREQUENCY_FRACTION, ou_next_nb
 #: ``mode`` 0 frequency / 1 damping / 2 both, ``max_det``, ``max_damp``), the noise
 #: model (``noise_mode``, ``rho``, ``q_ou``: `EnvConfig.noise_args`), the mesh tables
 #: ``tabs`` (one per stiffness mode) and RK4 steps per period ``n_steps``, the
-#: observation (``k_hist`` points, dispersion window ``n_win``), the reward
-#: (``effort_weight``; ``reward_mode`` 0 dispersion / 1 lyapunov, ``lyap_weight``) and
-#: the episode length ``limit``.
+#: observation (``k_hist`` points, dispersion window ``n_win``, ``sensed``: observe="x13"),
+#: the reward (``effort_weight``; ``reward_mode`` 0 dispersion / 1 lyapunov / 2 return,
+#: ``lyap_weight``) and the episode length ``limit``.
 StepConfig = namedtuple("StepConfig", (
     "mode", "max_det", "max_damp", "noise_mode", "rho", "q_ou", "tabs", "n_steps",
-    "k_hist", "n_win", "effort_weight", "reward_mode", "lyap_weight", "limit",
+    "k_hist", "n_win", "sensed", "effort_weight", "reward_mode", "lyap_weight", "limit",
 ))
 #: The state of the batch the step advances (`EnvState`'s arrays, row i = env i): the
 #: model state ``x`` and its twin ``y``, the clipped action ``a``, the Poincaré window
 #: ``win``, the observation ``obs`` (observe="x13": the full one, `sense` reads it),
 #: ω0 in force and observed, the step counter ``t``, the packed coefficients ``coef``
-#: and mesh-table row ``tab_index`` of each episode, and the KPI sums ``kpi``.
+#: and mesh-table row ``tab_index`` of each episode, the KPI sums ``kpi`` and the
+#: sensor noise ``snoise`` of the K readings of the last observation (observe="x13").
 StepState = namedtuple("StepState", (
     "x", "y", "a", "win", "obs", "omega0", "omega0_n", "t", "coef", "tab_index", "kpi",
+    "snoise",
 ))
 #: The Δω stream of each env: the normals read ahead ``z`` (``zlen`` valid, ``zpos``
 #: next), √variance ``sd`` and the last Δω ``prev`` of noise="ou".
@@ -67,8 +69,10 @@ StepOut = namedtuple("StepOut", (
     "dxi", "omegas", "delta", "om_steps", "status",
 ))
 #: The core's scratch: the actions in ``a_in``, the step's Poincaré points of x and of
-#: the twin (``pts``, ``ypts``) and a row of lag ratios per env (``ratios``).
-StepWork = namedtuple("StepWork", ("a_in", "pts", "ypts", "ratios"))
+#: the twin (``pts``, ``ypts``), a row of lag ratios per env (``ratios``) and the
+#: sensor noise of the step's new x13 readings (``snew``, (n, min(P, K)); observe="x13",
+#: drawn by `Core.step` before the core runs).
+StepWork = namedtuple("StepWork", ("a_in", "pts", "ypts", "ratios", "snew"))
 
 
 def entry_point(fn, args: tuple):
@@ -314,7 +318,10 @@ def _post(pts, win, obs, a, omega0_n, k_hist, n_win, ratios):
 # ----------------------------------------------------------------------------------
 
 #: ``reward=`` options and the integer the core reads.
-REWARDS = ("dispersion", "lyapunov")
+REWARDS = ("dispersion", "lyapunov", "return")
+#: reward="return": the longest return period p compared (lags 1 .. 8, the default
+#: history's K = 8 points plus the newest one).
+RETURN_MAX_PERIOD = 8
 # The privileged twin-rate shaping (reward="lyapunov"): twin separation d0 (as
 # gear_env.analysis.lyapunov) and the bound of |log(d/d0)| per step, so that a kernel
 # blow-up cannot dominate the return (the values of agents.rewards.LyapunovReward).
@@ -326,6 +333,60 @@ LYAP_DIR = 1.0 / np.sqrt(dyn.N_STATE)
 #: x13 < -b, and max |F_mesh| (see `_kpi_periods`).
 KPI_T, KPI_S1, KPI_S2, KPI_LOSS, KPI_BACK, KPI_PEAK = range(6)
 N_KPI = 6
+
+
+@njit(cache=True)
+def return_residual_nb(z):
+    """The period-p return residual of observed points: min over p of |z_new - z_new-p|.
+
+    Args:
+        z: (M, d) float64 observed points, oldest first, M >= 2 (``reward="return"``
+            passes the newest min(RETURN_MAX_PERIOD, K + P - 1) + 1 of them).
+
+    Returns:
+        ``min_{p = 1 .. M-1} ||z[M-1] - z[M-1-p]||_2`` (Euclidean over the d
+        coordinates): exactly 0 when the newest point repeats one p <= M-1 steps back.
+    """
+    m, n_dim = z.shape
+    best = np.inf
+    for p in range(1, m):
+        s2 = 0.0
+        for j in range(n_dim):
+            dz = z[m - 1, j] - z[m - 1 - p, j]
+            s2 += dz * dz
+        if s2 < best:
+            best = s2
+    return np.sqrt(best)
+
+
+@njit(cache=True)
+def _observed_residual(win, snoise, snew, n_new, k_hist, sensed):
+    """`return_residual_nb` of the points the agent observed, from env i's rows.
+
+    The newest ``m = min(RETURN_MAX_PERIOD, K + n_new - 1) + 1`` Poincaré points of the
+    window ``win`` (after `_post` appended the step's ``n_new`` points), scaled as the
+    observation scales them (OBS_CENTER, OBS_SCALE, clipped to ±POINT_BOUND, NaN read
+    as POINT_BOUND) and rounded to float32 as the observation holds them: (x13, x14)
+    for observe="full"; for observe="x13" (``sensed``) x13 plus its sensor noise, the
+    step's new readings' from ``snew`` and the older ones' from ``snoise`` (the last
+    observation's K readings), exactly `state.sense`'s readings. These are the points
+    of the agent's last two observations (n_new <= K, checked at construction).
+    """
+    c13, c14, s13, s14 = OBS_CENTER[0], OBS_CENTER[1], OBS_SCALE[0], OBS_SCALE[1]
+    m = min(RETURN_MAX_PERIOD, k_hist + n_new - 1) + 1
+    big_l = win.shape[0]
+    n_dim = 1 if sensed else 2
+    z = np.empty((m, n_dim))
+    for r in range(m):
+        back = m - 1 - r  # 0 is the newest point
+        row = big_l - 1 - back
+        if sensed:
+            eps = snew[n_new - 1 - back] if back < n_new else snoise[k_hist - 1 - (back - n_new)]
+            z[r, 0] = np.float32(_clip_finite((win[row, 0] + eps - c13) / s13, POINT_BOUND))
+        else:
+            z[r, 0] = np.float32(_clip_finite((win[row, 0] - c13) / s13, POINT_BOUND))
+            z[r, 1] = np.float32(_clip_finite((win[row, 1] - c14) / s14, POINT_BOUND))
+    return return_residual_nb(z)
 
 
 @njit(cache=True)
@@ -407,7 +468,8 @@ def _step_post(i, cfg, io):
 
     The window/dispersion/observation (`_post` on the step's points ``io.pts[i]``),
     the reward (with reward="lyapunov" the rate of the twin ``y[i]``, then its
-    renormalisation) and the episode-end flags. ``io`` is the `step_io.PostIO` of the inputs.
+    renormalisation; with reward="return" `_observed_residual` in place of D) and the
+    episode-end flags. ``io`` is the `step_io.PostIO` of the inputs.
     """
     x, y = io.x, io.y
     d, p, dv = _post(io.pts[i], io.win[i], io.obs[i], io.a[i], io.omega0_n[i], cfg.k_hist,
@@ -438,6 +500,10 @@ def _step_post(i, cfg, io):
         else:
             for j in range(dyn.N_STATE):
                 y[i, j] = x[i, j] + LYAP_D0 * LYAP_DIR
+    elif cfg.reward_mode == 2:
+        # reward="return": the observation-only return residual replaces D.
+        r = -_observed_residual(io.win[i], io.snoise[i], io.snew[i], io.pts[i].shape[0],
+                                cfg.k_hist, cfg.sensed) - cfg.effort_weight * io.effort[i]
     io.rewards[i] = r
     io.terminated[i] = dv
     t_now = io.t[i]

@@ -30,7 +30,7 @@ PreIO = namedtuple("PreIO", (
 ))
 PostIO = namedtuple("PostIO", (
     "pts", "win", "obs", "a", "omega0_n", "ratios", "x", "y", "t", "d", "period",
-    "diverged", "effort", "rate", "rewards", "terminated", "truncated",
+    "diverged", "effort", "rate", "rewards", "terminated", "truncated", "snoise", "snew",
 ))
 KernelIO = namedtuple("KernelIO", (
     "x", "y", "omegas", "om_steps", "coef", "tab_index", "pts", "ypts", "kpi",
@@ -50,7 +50,7 @@ def post_io(st, out, work):
     """The `PostIO` of a step's `StepState`, `StepOut` and `StepWork`."""
     return PostIO(work.pts, st.win, st.obs, st.a, st.omega0_n, work.ratios, st.x, st.y, st.t,
                   out.d, out.period, out.diverged, out.effort, out.rate, out.rewards,
-                  out.terminated, out.truncated)
+                  out.terminated, out.truncated, st.snoise, work.snew)
 
 
 @njit(cache=True, inline="always")
