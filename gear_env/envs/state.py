@@ -413,14 +413,13 @@ class Core:
             for i in np.flatnonzero(active):
                 s.omega0[i] = cfg.omega0_at(int(s.t[i]) + 1, s.episode_omega0[i])
                 s.omega0_n[i] = omega0_obs(s.omega0[i])
-        finite = np.isfinite(self.a_in[active]).all()
         m = min(cfg.periods_per_step, cfg.history)
-        if self.sensed and finite:
+        if self.sensed and np.isfinite(self.a_in[active]).all():
             # The new readings' noise first (its own generator, so the same draws as
             # after the step); a refused action draws none.
             for i in np.flatnonzero(active):
                 self.snew[i] = s.srng[i].normal(0.0, cfg.sensor_noise, m)
-        if self.parallel and not finite:
+        if self.parallel and not np.isfinite(self.a_in[active]).all():
             bad = np.flatnonzero(~np.isfinite(self.a_in).all(axis=1) & active)
             n_refill, n_bad = 0, bad.size
         else:
