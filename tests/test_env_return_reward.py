@@ -17,7 +17,7 @@ from gymnasium.vector import SyncVectorEnv
 import gear_env
 from gear_env._compat import HAS_AUTORESET_MODE, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
-from gear_env.envs.step import RETURN_MAX_PERIOD, return_residual_nb
+from gear_env.envs.rewards import RETURN_MAX_PERIOD, return_residual_nb
 
 SENSING = {"observe": "x13", "sensor_noise": 0.02, "rate_limit": 1.0}
 native_only = pytest.mark.skipif(

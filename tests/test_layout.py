@@ -148,17 +148,10 @@ def test_agents_layers_import_one_way():
     assert _layer_of("agents.learning.training", LAYERS) == _layer_of("agents.controllers", LAYERS)
 
 
-# Deferred imports whose reason comment lands with another branch of issue 25: `deps`
-# rewrites agents/benchmark/stats.py's rliable import (this branch only moved the file).
-AWAITING_COMMENT = {"agents/benchmark/stats.py"}
-
-
 def test_every_deferred_import_in_agents_says_why():
     bare = []
     for f in sorted((ROOT / "agents").rglob("*.py")):
         rel = str(f.relative_to(ROOT))
-        if rel in AWAITING_COMMENT:
-            continue
         lines = f.read_text().splitlines()
         for fn in ast.walk(ast.parse("\n".join(lines))):
             if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):

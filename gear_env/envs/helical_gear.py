@@ -13,8 +13,8 @@ from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env.envs.config import EnvConfig
 from gear_env.envs.episodes import chaotic_windows_cached
+from gear_env.envs.rewards import REWARDS
 from gear_env.envs.state import Core, CoreAccess, EnvState
-from gear_env.envs.step import REWARDS
 from gear_env.params import ModelParams
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gear_env import dynamics as dyn
+from gear_env.envs import rewards as rw
 from gear_env.envs import step as sc
 from gear_env.envs.config import (
     MAX_PERIOD,
@@ -212,7 +213,7 @@ class Core:
             for m in cfg.stiffness_modes]))
         self.coef = params.pack()
         self.state = EnvState.empty(cfg, n, self.coef)
-        self.reward_mode = sc.REWARDS.index(reward)
+        self.reward_mode = rw.REWARDS.index(reward)
         if reward == "return" and cfg.periods_per_step > cfg.history:
             # Its points must be ones the agent saw: those of its last two observations.
             raise ValueError(
@@ -351,7 +352,7 @@ class Core:
         sc.warmup_batch(xs, omegas, coefs, self.tables, np.ascontiguousarray(s.tab_index[idx]),
                      cfg.steps_per_period, pts, om_steps)
         s.x[idx] = xs
-        s.y[idx] = xs + sc.LYAP_D0 * sc.LYAP_DIR
+        s.y[idx] = xs + rw.LYAP_D0 * rw.LYAP_DIR
         p = cfg.periods_per_step
         for j, i in enumerate(idx):
             d, period, diverged = sc._post(
@@ -509,7 +510,7 @@ def sense(cfg: EnvConfig, state: EnvState, i: int) -> None:
     k = cfg.history
     x13 = state.win[i, -k:, 0] + state.snoise[i]
     z = (x13 - OBS_CENTER[0]) / OBS_SCALE[0]
-    z = np.where(np.isnan(z), POINT_BOUND, z)  # as _clip_finite
+    z = np.where(np.isnan(z), POINT_BOUND, z)  # as rewards.clip_finite
     obs = state.obs[i]
     obs[:k] = np.clip(z, -POINT_BOUND, POINT_BOUND)
     obs[k : k + cfg.n_act] = state.a[i]

@@ -30,6 +30,13 @@ from gear_env.envs.config import (
     OBS_SCALE,
     POINT_BOUND,
 )
+from gear_env.envs.rewards import (
+    LYAP_D0,
+    LYAP_DIR,
+    LYAP_RATE_CLIP,
+    clip_finite,
+    observed_residual,
+)
 from gear_env.noise import MIN_FREQUENCY_FRACTION, ou_next_nb
 
 # ----------------------------------------------------------------------------------
@@ -216,17 +223,6 @@ def _noise(noise_mode, sd, z, pos, prev, rho, q_ou, omega_cmd, delta, omegas, om
 
 
 @njit(cache=True)
-def _clip_finite(x, bound):
-    if x != x:
-        return bound
-    if x > bound:
-        return bound
-    if x < -bound:
-        return -bound
-    return x
-
-
-@njit(cache=True)
 def _post(pts, win, obs, a, omega0_n, k_hist, n_win, ratios):
     """Append the step's Poincaré points to the window and fill the observation.
 
@@ -303,8 +299,8 @@ def _post(pts, win, obs, a, omega0_n, k_hist, n_win, ratios):
             d = 0.0
     for j in range(k_hist):
         row = big_l - k_hist + j
-        obs[2 * j] = _clip_finite((win[row, 0] - c13) / s13, POINT_BOUND)
-        obs[2 * j + 1] = _clip_finite((win[row, 1] - c14) / s14, POINT_BOUND)
+        obs[2 * j] = clip_finite((win[row, 0] - c13) / s13, POINT_BOUND)
+        obs[2 * j + 1] = clip_finite((win[row, 1] - c14) / s14, POINT_BOUND)
     n_act = a.shape[0]
     for i in range(n_act):
         obs[2 * k_hist + i] = a[i]
@@ -317,76 +313,10 @@ def _post(pts, win, obs, a, omega0_n, k_hist, n_win, ratios):
 # The step core: one njit function advances sub-env i of a batch of EnvStates
 # ----------------------------------------------------------------------------------
 
-#: ``reward=`` options and the integer the core reads.
-REWARDS = ("dispersion", "lyapunov", "return")
-#: reward="return": the longest return period p compared (lags 1 .. 8, the default
-#: history's K = 8 points plus the newest one).
-RETURN_MAX_PERIOD = 8
-# The privileged twin-rate shaping (reward="lyapunov"): twin separation d0 (as
-# gear_env.analysis.lyapunov) and the bound of |log(d/d0)| per step, so that a kernel
-# blow-up cannot dominate the return (the values of agents.rewards.LyapunovReward).
-LYAP_D0 = 1e-8
-LYAP_RATE_CLIP = 2.0
-#: Unit direction of the first twin separation (all 14 states alike).
-LYAP_DIR = 1.0 / np.sqrt(dyn.N_STATE)
 #: Columns of ``EnvState.kpi``: elapsed τ, ∫x13, ∫x13², τ with |x13| <= b, τ with
 #: x13 < -b, and max |F_mesh| (see `_kpi_periods`).
 KPI_T, KPI_S1, KPI_S2, KPI_LOSS, KPI_BACK, KPI_PEAK = range(6)
 N_KPI = 6
-
-
-@njit(cache=True)
-def return_residual_nb(z):
-    """The period-p return residual of observed points: min over p of |z_new - z_new-p|.
-
-    Args:
-        z: (M, d) float64 observed points, oldest first, M >= 2 (``reward="return"``
-            passes the newest min(RETURN_MAX_PERIOD, K + P - 1) + 1 of them).
-
-    Returns:
-        ``min_{p = 1 .. M-1} ||z[M-1] - z[M-1-p]||_2`` (Euclidean over the d
-        coordinates): exactly 0 when the newest point repeats one p <= M-1 steps back.
-    """
-    m, n_dim = z.shape
-    best = np.inf
-    for p in range(1, m):
-        s2 = 0.0
-        for j in range(n_dim):
-            dz = z[m - 1, j] - z[m - 1 - p, j]
-            s2 += dz * dz
-        if s2 < best:
-            best = s2
-    return np.sqrt(best)
-
-
-@njit(cache=True)
-def _observed_residual(win, snoise, snew, n_new, k_hist, sensed):
-    """`return_residual_nb` of the points the agent observed, from env i's rows.
-
-    The newest ``m = min(RETURN_MAX_PERIOD, K + n_new - 1) + 1`` Poincaré points of the
-    window ``win`` (after `_post` appended the step's ``n_new`` points), scaled as the
-    observation scales them (OBS_CENTER, OBS_SCALE, clipped to ±POINT_BOUND, NaN read
-    as POINT_BOUND) and rounded to float32 as the observation holds them: (x13, x14)
-    for observe="full"; for observe="x13" (``sensed``) x13 plus its sensor noise, the
-    step's new readings' from ``snew`` and the older ones' from ``snoise`` (the last
-    observation's K readings), exactly `state.sense`'s readings. These are the points
-    of the agent's last two observations (n_new <= K, checked at construction).
-    """
-    c13, c14, s13, s14 = OBS_CENTER[0], OBS_CENTER[1], OBS_SCALE[0], OBS_SCALE[1]
-    m = min(RETURN_MAX_PERIOD, k_hist + n_new - 1) + 1
-    big_l = win.shape[0]
-    n_dim = 1 if sensed else 2
-    z = np.empty((m, n_dim))
-    for r in range(m):
-        back = m - 1 - r  # 0 is the newest point
-        row = big_l - 1 - back
-        if sensed:
-            eps = snew[n_new - 1 - back] if back < n_new else snoise[k_hist - 1 - (back - n_new)]
-            z[r, 0] = np.float32(_clip_finite((win[row, 0] + eps - c13) / s13, POINT_BOUND))
-        else:
-            z[r, 0] = np.float32(_clip_finite((win[row, 0] - c13) / s13, POINT_BOUND))
-            z[r, 1] = np.float32(_clip_finite((win[row, 1] - c14) / s14, POINT_BOUND))
-    return return_residual_nb(z)
 
 
 @njit(cache=True)
@@ -502,7 +432,7 @@ def _step_post(i, cfg, io):
                 y[i, j] = x[i, j] + LYAP_D0 * LYAP_DIR
     elif cfg.reward_mode == 2:
         # reward="return": the observation-only return residual replaces D.
-        r = -_observed_residual(io.win[i], io.snoise[i], io.snew[i], io.pts[i].shape[0],
+        r = -observed_residual(io.win[i], io.snoise[i], io.snew[i], io.pts[i].shape[0],
                                 cfg.k_hist, cfg.sensed) - cfg.effort_weight * io.effort[i]
     io.rewards[i] = r
     io.terminated[i] = dv

@@ -26,8 +26,8 @@ from gear_env import dynamics as dyn
 from gear_env._compat import FALLBACK_NOTE, GYMNASIUM_VERSION, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs.config import EnvConfig
 from gear_env.envs.episodes import chaotic_windows_cached
+from gear_env.envs.rewards import REWARDS
 from gear_env.envs.state import Core, CoreAccess, EnvState
-from gear_env.envs.step import REWARDS
 
 #: The ``_key`` masks of a step's info, in the order of `_step_info`'s keys.
 _STEP_MASK_KEYS = tuple(
