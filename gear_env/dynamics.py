@@ -691,18 +691,30 @@ def _tables(
     geometry: GearGeometry, stiffness: str, phi: float, n_steps: int, friction: str = "lambda"
 ) -> np.ndarray:
     theta = np.pi * np.arange(2 * n_steps + 1) / n_steps
-    g = pack_geometry(geometry)
     tab = np.empty((theta.shape[0], 4))
-    for m, th in enumerate(theta):
-        length, lam, big_lam = contact_nb(th / TWO_PI, g)
-        if friction != "lambda":  # the η readings replace λ, Λ (MODEL.md, Readings)
-            lam, big_lam = sliding_sign_nb(th / TWO_PI, g)
-        tab[m, T_LAM] = lam
-        tab[m, T_BIGLAM] = big_lam
-        tab[m, T_KAPPA] = length / g[G_LMEAN] if stiffness == "contact-length" else 1.0
+    contact_columns(geometry, stiffness, friction, theta / TWO_PI, tab)
     tab[:, T_COS] = np.cos(theta + phi)
     tab.setflags(write=False)
     return tab
+
+
+def contact_columns(
+    geometry: GearGeometry, stiffness: str, friction: str, phases: np.ndarray, out: np.ndarray
+) -> None:
+    """Fill ``out[:, T_LAM]``, ``out[:, T_BIGLAM]``, ``out[:, T_KAPPA]`` at fractional phases.
+
+    ``phases`` are θ/2π (any real numbers; the functions are 1-periodic in them). The one
+    place the table columns are defined: `mesh_tables` calls it on its grid θ = π m / N,
+    the two-stage tables (``gear_env.train_dynamics``) at each mesh's own phases.
+    """
+    g = pack_geometry(geometry)
+    for m, ph in enumerate(phases):
+        length, lam, big_lam = contact_nb(ph, g)
+        if friction != "lambda":  # the η readings replace λ, Λ (MODEL.md, Readings)
+            lam, big_lam = sliding_sign_nb(ph, g)
+        out[m, T_LAM] = lam
+        out[m, T_BIGLAM] = big_lam
+        out[m, T_KAPPA] = length / g[G_LMEAN] if stiffness == "contact-length" else 1.0
 
 
 def mesh_tables(params: ModelParams, steps_per_period: int = 256) -> np.ndarray:
