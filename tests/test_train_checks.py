@@ -8,18 +8,20 @@ parameter shift; no source is edited at test time.
 a. Single-pair limit (docs/MODEL.md, "Two-stage train", limits): a shaft that transmits
    no torque and the whole mean load on gear 2: stage 1 is `dynamics.period_map`'s
    trajectory over 1,000 stage-1 mesh periods with noise, to ≤ 1e-12 (measured: 0, bit
-   for bit). Mutation: the mean-load term of mesh 1 with the wrong sign of gear 2's load.
+   for bit). Mutation: the mean-load term of mesh 1 with the wrong sign of gear 2's load
+   (error 0.61 within 200 periods).
 b. Rigid-shaft limit: the flexible shaft converges to the rigid one as k_s grows, error
-   ≈ C / k_s (measured slope −1.00, C ≈ 0.43 at ω = 0.8 over 8 common periods).
-   Mutation: the rigid constraint with G for G² in K = ε2 + G² ε3 / μ_e.
+   ≈ C / k_s (measured slopes −1.03, −1.00 over k_s = 10, 100, 1000; C ≈ 0.41 at
+   ω = 0.8 over 8 common periods). Mutations: the rigid constraint with G ε3 / μ_e for
+   G ε3 on A_2 (error plateaus at 0.54), and with K 1 % off (plateau 0.063).
 c. Linear modes: the 15 natural frequencies from the mass and stiffness matrices of the
    16 physical coordinates (X, Y, Z of four gears and the four rotations r_b θ; one
    rigid-body mode) against the eigenvalues of the kernel RHS's Jacobian in the reduced
    coordinates, to ≤ 1e-9 (measured ≈ 2e-13). Mutation: the shaft torque into mesh 2
-   without the mass ratio (G ε3 for G ε3 / μ_e).
+   without the mass ratio (G ε3 for G ε3 / μ_e): error 0.21.
 d. Phase invariance: φ23 + 2π k z3/z2 from slot 0 equals φ23 from slot k, same Δω, to
    round-off (measured ≈ 2e-14 over 150 stage-1 periods). Mutations: the shift with
-   z2/z3 for z3/z2, and with the wrong sign.
+   z2/z3 for z3/z2, and with the wrong sign (errors 1.2 to 2.5).
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import pytest
 from gear_env import dynamics as dyn
 from gear_env import train_dynamics as td
 from gear_env.noise import mesh_frequencies
-from gear_env.train_params import SH_IN_S, SH_K, TwoStageParams
+from gear_env.train_params import SH_IN_A, SH_IN_S, SH_K, TwoStageParams
 
 # ----------------------------------------------------------------------------------
 # a. single-pair limit
@@ -101,14 +103,19 @@ def test_rigid_shaft_limit_converges_as_one_over_k():
     assert errs[-1] < 1e-3, errs
 
 
-def test_rigid_shaft_limit_mutation_fails():
+@pytest.mark.parametrize("mutation", ["mass ratio in A_2", "K 1 % off"])
+def test_rigid_shaft_limit_mutation_fails(mutation):
     pr = TwoStageParams(rigid_shaft=True)
     shc = pr.pack_shafts().copy()
     g = pr.radius_ratio
-    shc[0, SH_K] = pr.eps2 + g * pr.eps3 / pr.mass_ratio  # G for G²
+    if mutation == "mass ratio in A_2":
+        shc[0, SH_IN_A] = g * pr.eps3 / pr.mass_ratio  # G ε3 / μ_e for G ε3 (measured plateau 0.54)
+    else:
+        shc[0, SH_K] *= 1.01  # measured plateau 0.063
     errs = _rigid_errors(rigid_shafts=shc)
     slopes = np.diff(np.log(errs)) / np.diff(np.log(K_SHAFT))
     assert not (np.all(np.abs(slopes + 1.0) < 0.1) and errs[-1] < 1e-3), (errs, slopes)
+    assert errs[-1] > 1e-2
 
 
 # ----------------------------------------------------------------------------------
