@@ -105,3 +105,45 @@ def test_tables_stage1_is_the_single_pair_and_stage2_on_its_grid():
 def test_bad_input_is_one_sentence(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def _dop853(p, y0, omega, n_mesh):
+    from scipy.integrate import solve_ivp
+
+    y = np.array(y0, dtype=float)
+    for k in range(n_mesh):
+        def f(t, yy, k=k):
+            return td.rhs(yy, params=p, theta1=2 * math.pi * k + omega * t, omega=omega)
+
+        y = solve_ivp(f, (0.0, 2 * math.pi / omega), y, method="DOP853", rtol=1e-11, atol=1e-13).y[:, -1]
+    return y
+
+
+def test_fourth_order_and_dop853_agreement_on_a_smooth_case():
+    """The tabulated RK4 map against an adaptive integrator of the same RHS at continuous θ1.
+
+    `td.rhs` evaluates mesh 2 at θ2 = (z3/z2) θ1 + φ23 directly (no table), so a table
+    row at a wrong stage-2 phase would show here. Smooth case: μ = 0, constant κ, both
+    meshes loaded beyond their backlash (f_m = 3), the TE of both meshes acting, φ23 = 0.4.
+    Measured: 2.8e-6, 1.8e-7, 1.1e-8 at N = 64, 128, 256 (ratios 16.0, 16.0).
+    """
+    base = TwoStageParams()
+    p = TwoStageParams(phase23=0.4, stage1=ModelParams(mu=0.0, f_m=3.0), stage2=base.stage2.replace(mu=0.0))
+    y0 = np.zeros(30)
+    y0[td.XA], y0[td.XB] = 4.0, 1.25 + 0.5
+    ref = _dop853(p, y0, 0.85, 10)
+    errs = [np.abs(td.mesh_period_map(y0, np.full(10, 0.85), params=p, steps_per_period=n)[-1] - ref).max()
+            for n in (64, 128, 256)]  # fmt: skip
+    ratios = [errs[0] / errs[1], errs[1] / errs[2]]
+    assert all(13.0 < r < 19.0 for r in ratios), (errs, ratios)
+    assert errs[-1] < 3e-8
+
+
+def test_dop853_agreement_with_friction_and_contact_length_stiffness():
+    # λ, Λ and κ = L/mean L have kinks where contact lines enter or leave the zone, so RK4
+    # is below fourth order here (measured 2.0e-6, 5.4e-7, 1.5e-7 at N = 256, 512, 1024,
+    # the shaft twist, the slowest and least damped mode, carrying the largest error).
+    p = TwoStageParams(phase23=0.4, stage1=ModelParams(stiffness="contact-length"))
+    ref = _dop853(p, np.zeros(30), 0.85, 10)
+    pts = td.period_map(np.zeros(30), np.full((2, 5), 0.85), params=p, steps_per_period=256)
+    assert np.abs(pts[-1] - ref).max() < 5e-6, np.abs(pts[-1] - ref).max()
