@@ -9,7 +9,10 @@ defaults, ω_j = 1.2 + 0.001 j per trajectory, the same number of stage-1 mesh p
     blocks of 4 lanes) against `train_dynamics.advance_batch` (prange over rows, scalar:
     no SIMD block for the train yet).
 
-Timed interleaved, best of ``--repeats`` rounds, after compilation. Numba's cold compile
+Timed interleaved, best of ``--repeats`` rounds, after compilation. One-thread rows are
+timed in process CPU time (time.process_time), so that time spent descheduled on a shared
+machine does not count; the all-threads rows are wall time. A single-trajectory row runs
+``SINGLE_CALLS`` calls back to back, so that every row lasts long enough to time. Numba's cold compile
 time of the two-stage entry points (fresh process, empty cache) is measured separately
 and printed (``--no-compile`` skips it).
 
@@ -28,6 +31,7 @@ Usage: python benchmarks/bench_twostage.py [--repeats 5] [--periods 200] [--no-c
 from __future__ import annotations
 
 import argparse
+import time
 
 import numba
 import numpy as np
@@ -40,6 +44,7 @@ from gear_env.train_params import TwoStageParams
 
 N = 256
 B = 64
+SINGLE_CALLS = 8
 OMEGA = 1.2
 FLOPS_SINGLE = 4 * 78 + 12 * 14
 FLOPS_TRAIN = 4 * (2 * 78 + 14 + 14) + 12 * 30
@@ -94,9 +99,17 @@ def main(argv=None) -> None:
     shs = np.ascontiguousarray(np.broadcast_to(shc, (B, *shc.shape)))
     outb2 = np.empty((B, c_periods, 30))
 
+    def single1():
+        for _ in range(SINGLE_CALLS):
+            dyn.advance(np.zeros(14), om1, coef, tab1, N, out1)
+
+    def single2():
+        for _ in range(SINGLE_CALLS):
+            td.advance_nb(np.zeros(30), om2, sc, shc[0], tab2, N, 0, out2, 0)
+
     runs = {
-        "single pair, 1 trajectory": lambda: dyn.advance(np.zeros(14), om1, coef, tab1, N, out1),
-        "two-stage, 1 trajectory": lambda: td.advance_nb(np.zeros(30), om2, sc, shc[0], tab2, N, 0, out2, 0),
+        "single pair, 1 trajectory": single1,
+        "two-stage, 1 trajectory": single2,
         "single pair, batch": lambda: dyn.advance_batch(np.zeros((B, 14)), omb1, coefs, tab1, N, outb1),
         "two-stage, batch": lambda: td.advance_batch(np.zeros((B, 30)), omb2, scs, shs, tab2, N, 0, outb2),
     }
@@ -108,14 +121,20 @@ def main(argv=None) -> None:
         for name, fn in runs.items():
             for threads in ((1, n_threads) if "batch" in name else (1,)):
                 numba.set_num_threads(threads)
-                t = best_of(fn, 1)
+                if threads == 1:
+                    c0 = time.process_time()
+                    fn()
+                    t = time.process_time() - c0
+                else:
+                    t = best_of(fn, 1)
                 key = (name, threads)
                 times[key] = min(times.get(key, np.inf), t)
     numba.set_num_threads(n_threads)
 
     print(f"N = {N} RK4 steps per stage-1 mesh period, ω = {OMEGA} (+0.001 j in the batch), "
           f"{m_periods} stage-1 mesh periods = {c_periods} common periods (q = {q}) per trajectory, "
-          f"B = {B}, best of {args.repeats} interleaved rounds, compile time excluded.")
+          f"B = {B}, best of {args.repeats} interleaved rounds, compile time excluded; 1 thread: CPU "
+          f"time, {n_threads} threads: wall time; '1 trajectory' = {SINGLE_CALLS} calls in a row.")
     print()
     header = (f"{'kernel':<28} {'threads':>7} {'time [s]':>10} {'mesh periods/s':>15} "
               f"{'common periods/s':>17} {'cost / mesh period':>19}")
@@ -125,7 +144,7 @@ def main(argv=None) -> None:
         for threads in ((1, n_threads) if form == "batch" else (1,)):
             ts = times[(f"single pair, {form}", threads)]
             tt = times[(f"two-stage, {form}", threads)]
-            traj = B if form == "batch" else 1
+            traj = B if form == "batch" else SINGLE_CALLS
             rate_s = traj * m_periods / ts
             rate_t = traj * m_periods / tt
             print(f"{'single pair, ' + form:<28} {threads:>7} {ts:>10.4f} {rate_s:>15.4g} "
@@ -136,7 +155,7 @@ def main(argv=None) -> None:
     print(f"Expected cost ratio per mesh period from the flop count: {FLOPS_TRAIN} / {FLOPS_SINGLE} = "
           f"{FLOPS_TRAIN / FLOPS_SINGLE:.2f} (30 states and two RHS + shaft against 14 states and one RHS).")
     print("The batched single pair runs 4 trajectories per SIMD register; the two-stage batch is scalar per "
-          "row, so its batch ratio also carries the SIMD factor.")
+          "row, so its batch ratio also carries the SIMD factor.", flush=True)
     if not args.no_compile:
         secs = cold_compile_seconds(COMPILE_CODE)
         print(f"Cold compile of the two-stage entry points (period_map, period_map_batch; fresh process, "

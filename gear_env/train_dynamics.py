@@ -427,8 +427,8 @@ def mesh_period_map(
         start: Slot of ``x0`` (0..q-1).
 
     Returns:
-        (M, 30); row i at θ1 = 2π (start + i + 1). Rows with i ≡ q − 1 − start (mod q)
-        are the common-period points of `period_map`, bit for bit.
+        (M, 30); row i at θ1 = 2π (start + i + 1), in slot (start + i + 1) mod q. Rows
+        i ≡ q − 1 (mod q) are the points of `period_map` from the same ``start``, bit for bit.
     """
     params = _params(params)
     n = _steps(steps_per_period)

@@ -37,6 +37,9 @@ def test_period_map_shapes_and_finite():
     # The common-period points are rows of the mesh-period and time-history outputs, bit for bit.
     mp = td.mesh_period_map(np.zeros(30), om.reshape(-1), params=p, steps_per_period=N)
     assert np.array_equal(mp[4::5], pts)
+    mp2 = td.mesh_period_map(np.zeros(30), om.reshape(-1), params=p, steps_per_period=N, start=2)
+    pts2 = td.period_map(np.zeros(30), om, params=p, steps_per_period=N, start=2)
+    assert np.array_equal(mp2[4::5], pts2) and not np.array_equal(pts2, pts)  # the slot matters
     tau, xs = td.time_history(np.zeros(30), om[:2], params=p, steps_per_period=N)
     assert xs.shape == (2 * 5 * N + 1, 30) and np.array_equal(xs[5 * N :: 5 * N], pts[:2])
     assert tau[-1] == pytest.approx(2 * 5 * 2 * math.pi / 0.9, rel=1e-13)
