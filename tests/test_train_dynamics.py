@@ -150,3 +150,33 @@ def test_dop853_agreement_with_friction_and_contact_length_stiffness():
     ref = _dop853(p, np.zeros(30), 0.85, 10)
     pts = td.period_map(np.zeros(30), np.full((2, 5), 0.85), params=p, steps_per_period=256)
     assert np.abs(pts[-1] - ref).max() < 5e-6, np.abs(pts[-1] - ref).max()
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5])
+def test_static_equilibrium_of_the_loaded_train(alpha):
+    """By hand from the statics of the train: F1 = T_1/r1b, T_s = r2b F1 (1 − α), F2 = T_s / r3b.
+
+    Nondimensionally: mesh 1 carries f1 = f_m beyond its backlash, the shaft twists by
+    s = (1 − α) f_m / k_s, mesh 2 carries F2 / (k_m2 b_1) = G (1 − α) f_m / ρ_k beyond
+    β_r, and each bearing balances its share k_i2 f of its mesh force. With no TE and no
+    friction the RHS vanishes there.
+    """
+    base = TwoStageParams()
+    p = TwoStageParams(stage1=ModelParams(f_at=0.0, mu=0.0), stage2=base.stage2.replace(f_at=0.0, mu=0.0),
+                       load_on_gear2=alpha)  # fmt: skip
+    g = p.stage1.geometry.r2b / p.stage2.geometry.r1b
+    x = np.zeros(30)
+    for off, mp, f, b in ((0, p.stage1, 0.1, 1.0),
+                          (14, p.stage2, g * (1 - alpha) * 0.1 / p.k_ratio, p.backlash_ratio)):  # fmt: skip
+        k1, k2 = mp.k1, mp.k2_values
+        x[off + 2] = -k2[1] * f / k1[1]
+        x[off + 4] = k2[2] * f / k1[2]
+        x[off + 8] = k2[4] * f / k1[4]
+        x[off + 10] = -k2[5] * f / k1[5]
+        x[off + 12] = b + f
+    x[td.S_TWIST] = (1 - alpha) * 0.1 / p.shaft_stiffness
+    d = td.rhs(x, params=p, theta1=0.3, omega=0.9)
+    assert np.abs(d).max() < 1e-15, np.abs(d).max()
+    # The same statics hold with a rigid shaft (the twist state unused).
+    x[td.S_TWIST] = 0.0
+    assert np.abs(td.rhs(x, params=p.replace(rigid_shaft=True), theta1=0.3, omega=0.9)).max() < 1e-15
