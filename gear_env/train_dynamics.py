@@ -63,6 +63,12 @@ N_STATE = 30
 N_STAGES = 2
 STAGE1, STAGE2, SHAFT = 0, 14, 28  # offsets of the blocks in the state
 XA, XA_DOT, XB, XB_DOT, S_TWIST, S_DOT = 12, 13, 26, 27, 28, 29  # mesh and shaft coordinates
+#: Labels of the 30 states, in order (module docstring), for tables and plots.
+STATE_NAMES = tuple(
+    f"{c}{g}{d}" for g in (1, 2) for c in "XYZ" for d in ("", "'")
+) + ("x_a", "x_a'") + tuple(
+    f"{c}{g}{d}" for g in (3, 4) for c in "XYZ" for d in ("", "'")
+) + ("x_b", "x_b'", "s", "s'")
 
 # ----------------------------------------------------------------------------------
 # The right-hand side: the single pair's `_rhs_s` per stage, plus the shaft

@@ -24,7 +24,9 @@ def test_defaults_common_period_and_layout():
     assert np.array_equal(sc[0, : dyn.NC][keep], ModelParams().pack()[keep])
     assert sc[0, dyn.C_FM] == pytest.approx(0.1 * (1 - 0.147), rel=1e-15)
     assert sc[1, td.TS_RATIO] == 0.4 and sc[0, td.TS_RATIO] == 1.0
-    assert td.N_STATE == 30
+    assert td.N_STATE == 30 == len(td.STATE_NAMES)
+    assert td.STATE_NAMES[:4] == ("X1", "X1'", "Y1", "Y1'") and td.STATE_NAMES[14] == "X3"
+    assert (td.STATE_NAMES[td.XA], td.STATE_NAMES[td.XB], td.STATE_NAMES[td.S_TWIST]) == ("x_a", "x_b", "s")
 
 
 def test_period_map_shapes_and_finite():
