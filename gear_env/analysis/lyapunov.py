@@ -482,3 +482,107 @@ def _grid(name: str, values) -> np.ndarray:
     if arr.shape[0] < 1 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
         raise ValueError(f"`{name}` must be a non-empty array of finite numbers > 0, got {arr!r}.")
     return arr
+
+
+def benettin_map(
+    step,
+    x0,
+    durations,
+    *,
+    transient: int = 0,
+    d0: float = DEFAULT_D0,
+    renorm_every: int = 1,
+    direction=None,
+    record: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Benettin's largest exponent of ANY map, for a batch of B reference points.
+
+    ``benettin_map(step, x0, durations; transient=0, d0=1e-8, renorm_every=1,
+    direction=None, record=0) -> (exponents (B,), final (B, d), points (B, record, d))``
+
+    The map is a system (ChaosTools' ``lyapunov(ds, T; d0, Ttr)`` on a discrete
+    system): ``step(X, k)`` advances the (2B, d) float64 array ``X`` in place by
+    iteration k (0-based) of the map, rows i and B + i with the same inputs (the same
+    noise: one realisation shared by the reference and its twin). Rows 0..B-1 are the
+    references, rows B..2B-1 their twins, started after ``transient`` iterations at
+    ``x + d0 e`` (``e`` = ``direction``, normalised; default (1, .., 1)/√d) and pulled
+    back to distance ``d0`` every ``renorm_every`` iterations. The exponent is
+    ``Σ log(d_i/d0) / Σ durations`` over the iterations after the transient (per unit
+    of the system's time, e.g. τ). A twin that coincides with its reference to the last
+    bit, or a non-finite separation, counts at the machine-precision floor and is
+    restarted, as in :func:`lyapunov`. The single pair's :func:`lyapunov` is this
+    method on the mesh-period map, written in the kernel's SIMD lanes for speed
+    (tests/test_analysis_two_stage.py checks the two agree).
+
+    Args:
+        step: ``step(X, k) -> None``, the map (in place, batched).
+        x0: (B, d) or (d,) initial states.
+        durations: (B, n) or (n,) duration of each iteration; n = the number of
+            iterations run (transient included).
+        transient: Iterations before the twin starts. Default 0.
+        d0: Separation. Default 1e-8.
+        renorm_every: Iterations between renormalisations. Default 1.
+        direction: (d,) initial separation direction (e.g. zero on constrained
+            coordinates); ``None`` is all ones.
+        record: How many last points of each reference to return. Default 0.
+
+    Returns:
+        ``(exponents, final_states, points)``; a reference that left |x| ≤ 1e3 has
+        exponent NaN (check ``final_states`` with ``_validate.bad_rows``).
+
+    Raises:
+        ValueError: For an invalid argument.
+    """
+    x = np.array(x0, dtype=np.float64)
+    single = x.ndim == 1
+    x = np.atleast_2d(x)
+    b, d = x.shape
+    dur = np.atleast_2d(np.asarray(durations, dtype=np.float64))
+    if dur.shape[0] == 1 and b > 1:
+        dur = np.repeat(dur, b, axis=0)
+    if dur.shape[0] != b or not np.all(np.isfinite(dur)):
+        raise ValueError(f"`durations` must be (n,) or ({b}, n) finite numbers, got {dur.shape}.")
+    n_total = dur.shape[1]
+    transient = v.integer_at_least("transient", transient, 0)
+    if transient >= n_total:
+        raise ValueError(f"`transient` must be below the {n_total} iterations, got {transient}.")
+    d0 = v.positive("d0", d0)
+    renorm_every = v.integer_at_least("renorm_every", renorm_every, 1)
+    record = min(v.integer_at_least("record", record, 0), n_total - transient)
+    e = np.ones(d) if direction is None else np.array(direction, dtype=np.float64).reshape(-1)
+    if e.shape != (d,) or not np.all(np.isfinite(e)) or not np.any(e != 0.0):
+        raise ValueError(f"`direction` must be {d} finite numbers, not all zero, got {direction!r}.")
+    e = d0 * e / math.sqrt(float(e @ e))
+    X = np.ascontiguousarray(np.vstack([x, x]))
+    sum_log = np.zeros(b)
+    tau = np.zeros(b)
+    points = np.empty((b, record, d))
+    since = 0
+    floor = math.log(2.2e-16 / d0)
+    for k in range(n_total):
+        if k == transient:
+            X[b:] = X[:b] + e
+        step(X, k)
+        if n_total - k <= record:
+            points[:, record - (n_total - k)] = X[:b]
+        if k < transient:
+            continue
+        tau += dur[:, k]
+        since += 1
+        if since < renorm_every and k < n_total - 1:
+            continue
+        since = 0
+        diff = X[b:] - X[:b]
+        with np.errstate(invalid="ignore", over="ignore"):
+            dist = np.sqrt(np.sum(diff * diff, axis=1))
+        ok = np.isfinite(dist) & (dist > 0.0)
+        sum_log[ok] += np.log(dist[ok] / d0)
+        sum_log[~ok] += floor
+        X[b:][ok] = X[:b][ok] + diff[ok] * (d0 / dist[ok])[:, None]
+        X[b:][~ok] = X[:b][~ok] + e
+    lam = sum_log / tau
+    lam[v.bad_rows(X[:b])] = np.nan
+    final = X[:b].copy()
+    if single:
+        return lam[:1], final[:1], points[:1]
+    return lam, final, points

@@ -423,15 +423,41 @@ def chaos_onset(
         ValueError: For an invalid argument.
     """
     params = _params(params)
-    grid = _grid(omega_from, omega_max, step)
-    refine = v.positive("refine", refine)
-    dispersion_threshold = v.nonnegative("dispersion_threshold", dispersion_threshold)
     kw = dict(
         variance=variance, seed=seed, transient=transient, n_periods=n_periods,
         steps_per_period=steps_per_period, lyapunov_tol=lyapunov_tol, noise=noise,
         noise_tau=noise_tau,
     )
-    res = classify_sweep(params, grid, **kw)
+    return onset_from_sweep(
+        lambda grid: classify_sweep(params, grid, **kw), variance=variance,
+        omega_from=omega_from, omega_max=omega_max, step=step, refine=refine,
+        lyapunov_tol=lyapunov_tol, dispersion_threshold=dispersion_threshold,
+    )
+
+
+def onset_from_sweep(
+    sweep,
+    *,
+    variance: float,
+    omega_from: float,
+    omega_max: float,
+    step: float,
+    refine: float,
+    lyapunov_tol: float = DEFAULT_LYAPUNOV_TOL,
+    dispersion_threshold: float = DEFAULT_DISPERSION_THRESHOLD,
+) -> OnsetResult:
+    """:func:`chaos_onset`'s scan and refinement for any system.
+
+    ``sweep(grid) -> sequence of RegimeResult`` classifies an ω grid (the single pair's
+    :func:`classify_sweep`, or the two-stage train's
+    ``gear_env.analysis.two_stage.classify_sweep``); the rest is :func:`chaos_onset`'s
+    rule: the first grid point past each threshold, refined on a ``refine`` grid over the
+    preceding step.
+    """
+    grid = _grid(omega_from, omega_max, step)
+    refine = v.positive("refine", refine)
+    dispersion_threshold = v.nonnegative("dispersion_threshold", dispersion_threshold)
+    res = sweep(grid)
     lam = np.array([r.lyapunov for r in res])
     disp = np.array([r.dispersion for r in res])
 
@@ -442,7 +468,7 @@ def chaos_onset(
         if i == 0 or refine >= step:
             return float(grid[i]), float(values[i])
         fine = np.round(np.arange(grid[i - 1] + refine, grid[i] + 0.5 * refine, refine), 12)
-        sub = classify_sweep(params, fine, **kw)
+        sub = sweep(fine)
         sv = np.array([getattr(r, attr) for r in sub])
         j = _first(fine, sv, threshold)
         if j is None:  # the refinement disagrees at the grid point itself: keep it
@@ -451,4 +477,4 @@ def chaos_onset(
 
     w_l, l_l = refined(lam, lyapunov_tol, "lyapunov")
     w_d, d_d = refined(disp, dispersion_threshold, "dispersion")
-    return OnsetResult(float(kw["variance"]), w_l, w_d, l_l, d_d)
+    return OnsetResult(float(variance), w_l, w_d, l_l, d_d)
