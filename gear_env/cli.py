@@ -94,12 +94,15 @@ COMMAND_MODULES: tuple[str, ...] = (
 )
 
 
-def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True) -> None:
+def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True,
+                      train: bool = False) -> None:
     """The operating-point options shared by the simulation subcommands.
 
     Args:
         parser: The subcommand's parser.
         omega: Add the required ``--omega``; sweeps over ω (``bifurcation``) set False.
+        train: Add ``--train`` and the two-stage options (`add_train_options`), for the
+            commands that run both trains.
     """
     g = parser.add_argument_group("model (defaults: MODEL.md)")
     if omega:
@@ -138,6 +141,91 @@ def add_model_options(parser: argparse.ArgumentParser, *, omega: bool = True) ->
     g.add_argument("--friction", choices=("lambda", "eta", "eta-mu2"), default=None,
                    help="reading of the friction factor: μλ(θ) (MODEL.md), μη with η = ±1, "
                    "or μ²η (MODEL.md, Readings; default: the --model's)")
+    if train:
+        add_train_options(parser)
+
+
+TRAINS = ("single", "two-stage")
+
+
+def add_train_options(parser: argparse.ArgumentParser, *, default: str = "single") -> None:
+    """``--train`` and the two-stage train's options (docs/MODEL.md, "Two-stage train")."""
+    g = parser.add_argument_group("train (two-stage: docs/MODEL.md, 'Two-stage train')")
+    g.add_argument("--train", choices=TRAINS, default=default,
+                   help=f"single: the paper's pair; two-stage: gears 1-2 and 3-4 on an intermediate "
+                   f"shaft, strobed at the common period (5 stage-1 mesh periods; --transient and "
+                   f"--periods then count common periods) (default {default})")
+    g.add_argument("--phase23", type=float, default=None,
+                   help="two-stage: assembly phase φ23 [rad] of mesh 2 (default 0; it acts modulo "
+                   "2π/5 for 28/70 teeth)")
+    g.add_argument("--shaft-stiffness", type=float, default=None,
+                   help="two-stage: intermediate shaft stiffness k_s (default 0.1)")
+    g.add_argument("--shaft-damping", type=float, default=None,
+                   help="two-stage: intermediate shaft damping ξ_s (default 0.005)")
+    g.add_argument("--rigid-shaft", action="store_true",
+                   help="two-stage: rigid intermediate shaft (θ2 = θ3)")
+
+
+_TRAIN_ONLY = (("phase23", "--phase23"), ("shaft_stiffness", "--shaft-stiffness"),
+               ("shaft_damping", "--shaft-damping"))
+
+
+def train_from_args(args: argparse.Namespace):
+    """``TwoStageParams`` from `add_model_options` arguments, or None for ``--train single``.
+
+    Raises:
+        ValueError: For a two-stage option with ``--train single``, or a single-pair-only
+            option (``--model`` other than default, ``--coupling``/``--stiffness``/
+            ``--friction``, ``--noise iid-step``) with ``--train two-stage``.
+    """
+    from gear_env import _validate as v
+
+    if args.train == "single":
+        for attr, opt in _TRAIN_ONLY:
+            if getattr(args, attr) is not None:
+                raise ValueError(
+                    f"`{opt}` is only used with --train two-stage, got {getattr(args, attr)!r} "
+                    "with --train single."
+                )
+        if args.rigid_shaft:
+            raise ValueError("`--rigid-shaft` is only used with --train two-stage, got it with "
+                             "--train single.")
+        return None
+    from gear_env.train_params import TwoStageParams
+
+    if getattr(args, "model", "default") != "default":
+        raise ValueError(f"`--model` must be default with --train two-stage (its stage 1 is the "
+                         f"default pair), got {args.model!r}.")
+    for k in ("stiffness", "coupling", "friction"):
+        if getattr(args, k, None) is not None:
+            raise ValueError(f"`--{k}` is a single-pair reading, not available with --train "
+                             f"two-stage, got {getattr(args, k)!r}.")
+    if getattr(args, "noise", "iid-period") == "iid-step":
+        raise ValueError("`--noise` must be iid-period or ou with --train two-stage (Ω1 is held "
+                         "over each stage-1 mesh period), got 'iid-step'.")
+    p = TwoStageParams()
+    changes = {}
+    if args.phase23 is not None:
+        changes["phase23"] = v.finite("--phase23", args.phase23)
+    if args.shaft_stiffness is not None:
+        changes["shaft_stiffness"] = v.nonnegative("--shaft-stiffness", args.shaft_stiffness)
+    if args.shaft_damping is not None:
+        changes["shaft_damping"] = v.nonnegative("--shaft-damping", args.shaft_damping)
+    if args.rigid_shaft:
+        changes["rigid_shaft"] = True
+    if getattr(args, "mu", None) is not None:
+        mu = v.nonnegative("--mu", args.mu)
+        changes["stage1"] = p.stage1.replace(mu=mu)
+        changes["stage2"] = p.stage2.replace(mu=mu)
+    return p.replace(**changes) if changes else p
+
+
+def resolve_counts(args: argparse.Namespace, single: dict, two_stage: dict) -> None:
+    """Fill ``None`` count options (e.g. ``transient``) with the train's default, in place."""
+    table = single if args.train == "single" else two_stage
+    for k, val in table.items():
+        if getattr(args, k) is None:
+            setattr(args, k, val)
 
 
 def model_from_args(args: argparse.Namespace):
@@ -191,6 +279,12 @@ def _poincare(args: argparse.Namespace) -> int:
     from gear_env import dynamics as dyn
     from gear_env.noise import mesh_frequencies
 
+    train = train_from_args(args)
+    resolve_counts(args, {"transient": 500, "periods": 100}, {"transient": 100, "periods": 100})
+    if args.out is not None:
+        output_path("--out", args.out, (".png", ".pdf", ".svg"))
+    if train is not None:
+        return _poincare_train(args, train)
     params = model_from_args(args)
     omega = v.positive("--omega", args.omega)
     variance, seed, steps = operating_options_from_args(args)
@@ -202,6 +296,12 @@ def _poincare(args: argparse.Namespace) -> int:
     x0 = np.zeros(dyn.N_STATE)
     pts = dyn.period_map(x0, omegas, params=params, steps_per_period=steps, record=periods)
     divergence.check_run(pts, x0=x0, omegas=omegas, params=params, steps_per_period=steps, omega=omega)
+    if args.out is not None:
+        from gear_env.analysis.plotting import poincare_panels_figure
+
+        path = poincare_panels_figure(pts, [(dyn.X13, dyn.X14)], args.out,
+                                      title=f"ω = {omega:g}, variance {variance:g}")
+        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
     if args.json:
         dump_json({"omega": omega, "mu": params.mu, "variance": variance, **params.model_record(),
                    "points": pts.tolist()})
@@ -218,6 +318,39 @@ def _poincare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _poincare_train(args: argparse.Namespace, train) -> int:
+    from gear_env import _validate as v
+    from gear_env import train_dynamics as td
+    from gear_env.analysis import two_stage as ts
+
+    omega = v.positive("--omega", args.omega)
+    variance, seed, steps = operating_options_from_args(args)
+    transient = v.integer_at_least("--transient", args.transient, 0)
+    periods = v.integer_at_least("--periods", args.periods, 1)
+    sec = ts.poincare_section(train, omega, variance=variance, seed=seed, transient=transient,
+                              n_points=periods, steps_per_period=steps,
+                              **noise_options_from_args(args))
+    if args.out is not None:
+        from gear_env.analysis.plotting import poincare_panels_figure
+
+        path = poincare_panels_figure(
+            sec.points, [(td.XA, td.XA_DOT), (td.XB, td.XB_DOT)], args.out,
+            title=f"two-stage, ω = {omega:g}, variance {variance:g}, φ23 = {train.phase23:g} "
+                  f"(common period = {train.mesh1_periods} stage-1 mesh periods)")
+        print(f"wrote {path}", file=sys.stderr if args.json else sys.stdout)
+    if args.json:
+        dump_json({"omega": omega, "variance": variance, **ts.train_record(train),
+                   "strobe": "common period", "points": sec.points.tolist()})
+        return 0
+    print(f"# Poincaré points at the common period ({train.mesh1_periods} stage-1 mesh periods), "
+          f"two-stage train, ω = {omega}, variance = {variance}, φ23 = {train.phase23}, "
+          f"common periods {transient + 1}..{transient + periods}")
+    print("period " + " ".join(f"{'x' + str(i + 1):>12s}" for i in range(td.N_STATE)))
+    for k, row in enumerate(sec.points, start=transient + 1):
+        print(f"{k:6d} " + " ".join(f"{x:12.6g}" for x in row))
+    return 0
+
+
 def register(subparsers) -> None:
     """Add the ``poincare`` subcommand."""
     p = subparsers.add_parser(
@@ -228,10 +361,13 @@ def register(subparsers) -> None:
             "P states that end periods T+1 .. T+P."
         ),
     )
-    add_model_options(p)
-    p.add_argument("--transient", type=int, default=500, help="transient mesh periods (default 500)")
-    p.add_argument("--periods", type=int, default=100, help="Poincaré points to print (default 100)")
+    add_model_options(p, train=True)
+    p.add_argument("--transient", type=int, default=None,
+                   help="transient mesh periods (default 500; two-stage: 100 common periods)")
+    p.add_argument("--periods", type=int, default=None,
+                   help="Poincaré points to print (default 100; two-stage: 100 common periods)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    p.add_argument("--out", default=None, help="also write a figure of the Poincaré map (.png, .pdf or .svg)")
     p.set_defaults(func=_poincare)
 
 

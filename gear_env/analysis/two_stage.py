@@ -36,6 +36,7 @@ import numpy as np
 from numba import njit
 
 from gear_env import _validate as v
+from gear_env import dynamics as dyn
 from gear_env import train_dynamics as td
 from gear_env.analysis import indicators as ind
 from gear_env.analysis.bifurcation import DIRECTIONS, BifurcationResult
@@ -51,7 +52,7 @@ from gear_env.analysis.regime import (
     onset_from_sweep,
 )
 from gear_env.noise import check_noise, mesh_frequencies
-from gear_env.params import C_B
+from gear_env.params import C_B, ModelParams
 from gear_env.train_params import TwoStageParams
 
 TRAINS = ("single", "two-stage")
@@ -113,10 +114,29 @@ def train_record(params: TwoStageParams) -> dict:
     }
 
 
-def backlashes(params: TwoStageParams) -> np.ndarray:
-    """(2,) each mesh's backlash in stage-1 units (b_1 = 1, b_2 = β_r)."""
+def _any_params(params):
+    """A TwoStageParams, or a ModelParams: the single pair as a one-mesh train."""
+    if isinstance(params, ModelParams):
+        return params
+    return _params(params)
+
+
+def dte_coords(params) -> tuple[int, ...]:
+    """The DTE coordinates: (x_a, x_b) of the train, (x13,) of the single pair."""
+    return (dyn.X13,) if isinstance(params, ModelParams) else DTE_COORDS
+
+
+def backlashes(params) -> np.ndarray:
+    """Each mesh's backlash in stage-1 units: (b_1 = 1, b_2 = β_r), or (b,) of a single pair."""
+    if isinstance(params, ModelParams):
+        return np.array([params.pack()[C_B]])
     sc, _ = _params(params).pack()
     return sc[:, C_B].copy()
+
+
+def common_periods(params) -> int:
+    """Stage-1 mesh periods per strobe: q of the train, 1 for the single pair."""
+    return 1 if isinstance(params, ModelParams) else _params(params).mesh1_periods
 
 
 def frequencies(params: TwoStageParams, omega: float, variance: float, n_common: int, seed: int, *,
@@ -127,23 +147,24 @@ def frequencies(params: TwoStageParams, omega: float, variance: float, n_common:
     stage-1 clock sees exactly what the single pair would (noise on the input speed).
     """
     noise, noise_tau = check_noise(noise, noise_tau)
-    if noise == "iid-step":
+    if noise == "iid-step" and not isinstance(params, ModelParams):
         raise ValueError(
             "`noise` must be 'iid-period' or 'ou' for the two-stage train (its kernel holds Ω1 "
             "over a stage-1 mesh period), got 'iid-step'."
         )
-    q = _params(params).mesh1_periods
+    q = common_periods(params)
     flat = mesh_frequencies(omega, variance, n_common * q, np.random.default_rng(seed),
                             noise=noise, noise_tau=noise_tau)
     return np.ascontiguousarray(flat.reshape(n_common, q))
 
 
-def _x0(params: TwoStageParams, u0) -> np.ndarray:
+def _x0(params, u0) -> np.ndarray:
+    n = dyn.N_STATE if isinstance(params, ModelParams) else td.N_STATE
     if u0 is None:
-        return np.zeros(td.N_STATE)
+        return np.zeros(n)
     arr = np.array(u0, dtype=np.float64).reshape(-1)
-    if arr.shape != (td.N_STATE,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"`u0` must be {td.N_STATE} finite numbers, got shape {arr.shape}.")
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"`u0` must be {n} finite numbers, got shape {arr.shape}.")
     return arr
 
 
@@ -607,15 +628,18 @@ class DTEStatistics:
         return {k.name: [float(x) for x in getattr(self, k.name)] for k in dataclasses.fields(self)}
 
 
-def dte_statistics(states: np.ndarray, params: TwoStageParams | None = None) -> DTEStatistics:
+def dte_statistics(states: np.ndarray, params=None) -> DTEStatistics:
     """:class:`DTEStatistics` of the rows of a dense history (x_a, x_b over their backlash).
 
     Args:
-        states: (n, 30) states (e.g. ``td.time_history(...)[1][1:]``: every RK4 step).
-        params: The train (for the backlashes b_1 = 1 and b_2 = β_r).
+        states: (n, 30) states (e.g. ``td.time_history(...)[1][1:]``: every RK4 step), or
+            (n, 14) of a single pair.
+        params: The train (for the backlashes b_1 = 1 and b_2 = β_r), or the single
+            pair's ``ModelParams`` (one mesh, x13).
     """
-    b = backlashes(_params(params))
-    x = np.asarray(states)[:, list(DTE_COORDS)] / b[None, :]
+    params = _any_params(params)
+    b = backlashes(params)
+    x = np.asarray(states)[:, list(dte_coords(params))] / b[None, :]
     mean = x.mean(axis=0)
     return DTEStatistics(
         mean=mean,
@@ -626,21 +650,30 @@ def dte_statistics(states: np.ndarray, params: TwoStageParams | None = None) -> 
     )
 
 
-def dense_history(params: TwoStageParams, x0, om: np.ndarray, steps: int, omega: float,
+def dense_history(params, x0, om: np.ndarray, steps: int, omega: float,
                   transient: int) -> tuple[np.ndarray, np.ndarray]:
-    """Transient on the period map, then every RK4 step over the rest of ``om``.
+    """Transient on the period map, then every RK4 step over the rest of ``om`` (P, q).
 
-    Returns ``(tau, X)`` of ``td.time_history`` over ``om[transient:]``.
+    Returns ``(tau, X)`` of ``td.time_history`` over ``om[transient:]`` (for a single
+    pair's ``ModelParams``, of ``dynamics.time_history`` with q = 1).
 
     Raises:
         DivergenceError: If the run leaves |x| ≤ 1e3.
     """
-    q = params.mesh1_periods
+    single = isinstance(params, ModelParams)
+    q = common_periods(params)
     x = np.array(x0, dtype=np.float64)
     if transient:
-        x = td.period_map(x, om[:transient], params=params, steps_per_period=steps, record=1)[-1]
+        if single:
+            x = dyn.period_map(x, om[:transient].reshape(-1), params=params, steps_per_period=steps,
+                               record=1)[-1]
+        else:
+            x = td.period_map(x, om[:transient], params=params, steps_per_period=steps, record=1)[-1]
         _raise_if_diverged(x[None], omega, steps, q, transient - 1)
-    tau, X = td.time_history(x, om[transient:], params=params, steps_per_period=steps)
+    if single:
+        tau, X = dyn.time_history(x, om[transient:].reshape(-1), params=params, steps_per_period=steps)
+    else:
+        tau, X = td.time_history(x, om[transient:], params=params, steps_per_period=steps)
     bad = v.bad_rows(X)
     if np.any(bad):
         row = int(np.flatnonzero(bad)[0])
@@ -697,6 +730,9 @@ def frequency_response(
     ``frequency_response(params, ωs; variance=0, seed=0, transient=40, n_periods=8,
     steps_per_period=256, direction="both", u0=None) -> FrequencyResponse``
 
+    ``params`` is the train (``TwoStageParams``; counts in common periods) or a single
+    pair (``ModelParams``; counts in mesh periods, one mesh), for side-by-side curves.
+
     At each ω the state continues from the previous ω's end, runs ``transient`` common
     periods, and every RK4 step of the next ``n_periods`` common periods is summarised by
     :func:`dte_statistics` (RMS, peak-to-peak, contact-loss and back-side shares per
@@ -706,7 +742,7 @@ def frequency_response(
     Raises:
         ValueError: For an invalid argument.
     """
-    params = _params(params)
+    params = _any_params(params)
     grid = _grid(values)
     variance = v.nonnegative("variance", variance)
     transient = v.integer_at_least("transient", transient, 0)
@@ -714,11 +750,12 @@ def frequency_response(
     steps = v.integer_at_least("steps_per_period", steps_per_period, 8)
     direction = v.choice("direction", direction, DIRECTIONS)
     x0 = _x0(params, u0)
+    n_mesh = len(dte_coords(params))
     dirs = ["up", "down"] if direction == "both" else [direction]
     names = [f.name for f in dataclasses.fields(DTEStatistics)]
     sweeps, diverged = {}, {}
     for d in dirs:
-        stats = {k: np.full((grid.shape[0], 2), np.nan) for k in names}
+        stats = {k: np.full((grid.shape[0], n_mesh), np.nan) for k in names}
         bad = np.zeros(grid.shape[0], dtype=bool)
         x = x0.copy()
         for i in (range(grid.shape[0]) if d == "up" else range(grid.shape[0] - 1, -1, -1)):
@@ -774,13 +811,17 @@ class OrderSpectrum:
         return [(float(self.orders[i]), float(a[i])) for i in top]
 
 
-def spectrum_lines(params: TwoStageParams, *, max_combination: int = 2) -> dict:
+def spectrum_lines(params, *, max_combination: int = 2) -> dict:
     """Orders (of the input shaft) of the lines to label.
 
     Mesh 1 at z1, mesh 2 at z1·z3/z2, the combination tones m·f1 ± n·f2 for
     1 ≤ m, n ≤ ``max_combination`` (positive ones only), and the shaft orders: input 1,
     intermediate z1/z2, output z1 z3/(z2 z4). Each mesh order is exact (rational).
     """
+    if isinstance(params, ModelParams):
+        g = params.geometry
+        return {"f1 (mesh)": float(g.z1), "2f1": 2.0 * g.z1, "input shaft": 1.0,
+                "output shaft": g.z1 / g.z2}
     g1, g2 = params.stage1.geometry, params.stage2.geometry
     f1 = float(g1.z1)
     f2 = float(g1.z1 * params.ratio)
@@ -824,7 +865,7 @@ def order_spectrum(
         DivergenceError: If the run leaves |x| ≤ 1e3.
         ValueError: For an invalid argument.
     """
-    params = _params(params)
+    params = _any_params(params)
     omega = v.positive("omega", omega)
     variance = v.nonnegative("variance", variance)
     transient = v.integer_at_least("transient", transient, 0)
@@ -833,12 +874,13 @@ def order_spectrum(
     om = frequencies(params, omega, variance, transient + n_periods, seed, noise=noise,
                      noise_tau=noise_tau)
     tau, X = dense_history(params, _x0(params, u0), om, steps, omega, transient)
-    x = X[:-1, list(DTE_COORDS)] / backlashes(params)[None, :]
+    x = X[:-1, list(dte_coords(params))] / backlashes(params)[None, :]
     x = x - x.mean(axis=0)
     n = x.shape[0]
     win = np.hanning(n)
     amp = 2.0 * np.abs(np.fft.rfft(x * win[:, None], axis=0)) / (0.5 * n)
     dt = (tau[-1] - tau[0]) / n
-    orders = np.fft.rfftfreq(n, d=dt) * 2.0 * np.pi * params.stage1.geometry.z1 / omega
+    z1 = (params.geometry if isinstance(params, ModelParams) else params.stage1.geometry).z1
+    orders = np.fft.rfftfreq(n, d=dt) * 2.0 * np.pi * z1 / omega
     return OrderSpectrum(orders, amp.T.copy(), spectrum_lines(params), omega,
                          dte_statistics(X[1:], params))
