@@ -537,6 +537,14 @@ def _contact(args) -> int:
     return 0
 
 
+def _reproduce_two_stage(args) -> int:
+    from gear_env.analysis.two_stage_report import reproduce_two_stage
+
+    output_dir("--out", args.out)
+    print(f"wrote {reproduce_two_stage(args.out, quick=args.quick, progress=not args.no_progress)}")
+    return 0
+
+
 def _register_vibration(subparsers) -> None:
     counts = ("in mesh periods for --train single, in common periods (5 stage-1 mesh periods) for "
               "--train two-stage")
@@ -599,3 +607,16 @@ def _register_vibration(subparsers) -> None:
                    help="figure of the last 4 periods' DTE with the contact boundaries (.png, .pdf or .svg)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_contact)
+
+    p = subparsers.add_parser(
+        "reproduce-two-stage",
+        help="the two-stage findings page (onset, new regimes, assembly phase) into DIR/README.md",
+        description="Chaos onset at the paper's variances, regimes over ω, bifurcation diagrams, "
+                    "frequency response, order spectra and the assembly phase φ23, for the two-stage "
+                    "train beside the single pair at the same settings. Each block is cached under "
+                    "DIR/cache (a killed run resumes). About 15-20 minutes of one core.",
+    )
+    p.add_argument("--out", required=True, help="output directory (created)")
+    p.add_argument("--quick", action="store_true", help="coarse grids, for testing (not findings)")
+    p.add_argument("--no-progress", action="store_true", help="no progress lines")
+    p.set_defaults(func=_reproduce_two_stage)
