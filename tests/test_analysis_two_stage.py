@@ -19,6 +19,7 @@ from gear_env import dynamics as dyn
 from gear_env import train_dynamics as td
 from gear_env.analysis import lyapunov as ly
 from gear_env.analysis import two_stage as ts
+from gear_env.analysis import vibration as vib
 from gear_env.params import ModelParams
 from gear_env.train_params import TwoStageParams
 
@@ -122,7 +123,7 @@ def test_dte_statistics_of_a_hand_made_history():
     x = np.zeros((4, 30))
     x[:, td.XA] = [1.5, 0.5, -1.5, 2.0]  # one apart, one on the back side
     x[:, td.XB] = [1.25 * 1.1, 1.25 * 1.2, 1.25 * 0.9, 1.25 * 1.3]  # one apart (0.9 b_2)
-    st = ts.dte_statistics(x, p)
+    st = vib.dte_statistics(x, p)
     assert st.contact_loss.tolist() == [0.25, 0.25]
     assert st.back_side.tolist() == [0.25, 0.0]
     assert st.peak_to_peak[0] == pytest.approx(3.5) and st.peak_to_peak[1] == pytest.approx(0.4)
@@ -133,8 +134,8 @@ def test_dte_statistics_of_a_hand_made_history():
 def test_contact_loss_is_zero_without_impacts_and_positive_when_impacting():
     # ω = 0.9 stays in contact on both meshes (x_a > b_1, x_b > b_2 at every RK4 sample);
     # ω = 1.2 is chaotic with mesh 1 apart for about 60 % of the time.
-    quiet = ts.order_spectrum(None, 0.9, transient=60, n_periods=4, steps_per_period=N)
-    hard = ts.order_spectrum(None, 1.2, transient=60, n_periods=4, steps_per_period=N)
+    quiet = vib.order_spectrum(None, 0.9, transient=60, n_periods=4, steps_per_period=N)
+    hard = vib.order_spectrum(None, 1.2, transient=60, n_periods=4, steps_per_period=N)
     assert quiet.statistics.contact_loss.tolist() == [0.0, 0.0]
     assert quiet.statistics.back_side.tolist() == [0.0, 0.0]
     assert hard.statistics.contact_loss[0] > 0.2
@@ -151,7 +152,7 @@ def test_order_spectrum_of_the_linear_train_has_only_the_mesh_orders():
     # z1 = 28 (mesh 1) and z1 z3 / z2 = 11.2 (mesh 2) only, and no combination tone.
     p = TwoStageParams()
     p0 = p.replace(stage1=p.stage1.replace(mu=0.0), stage2=p.stage2.replace(mu=0.0))
-    sp = ts.order_spectrum(p0, 0.9, transient=100, n_periods=16, steps_per_period=N)
+    sp = vib.order_spectrum(p0, 0.9, transient=100, n_periods=16, steps_per_period=N)
     assert sp.statistics.contact_loss.tolist() == [0.0, 0.0]
     assert sp.orders[1] == pytest.approx(28 / (5 * 16))  # resolution z1 / (q P)
     for mesh, first in ((0, 28.0), (1, 11.2)):
@@ -161,14 +162,14 @@ def test_order_spectrum_of_the_linear_train_has_only_the_mesh_orders():
         tone = sp.amplitude[mesh, np.argmin(np.abs(sp.orders - 16.8))]  # f1 − f2
         assert tone < 1e-5 * a1
     # The same train with contact loss (ω = 0.7) does have the combination tone f1 − f2.
-    nl = ts.order_spectrum(p0, 0.7, transient=100, n_periods=16, steps_per_period=N)
+    nl = vib.order_spectrum(p0, 0.7, transient=100, n_periods=16, steps_per_period=N)
     assert nl.statistics.contact_loss[0] > 0.1
     tone = nl.amplitude[0, np.argmin(np.abs(nl.orders - 16.8))]
     assert tone > 1e-2 * nl.peaks(0, 1)[0][1]
 
 
 def test_spectrum_lines_are_the_gear_orders():
-    lines = ts.spectrum_lines(TwoStageParams())
+    lines = vib.spectrum_lines(TwoStageParams())
     assert lines["f1 (mesh 1)"] == 28 and lines["f2 (mesh 2)"] == pytest.approx(11.2)
     assert lines["1f1−1f2"] == pytest.approx(16.8) and lines["1f1−2f2"] == pytest.approx(5.6)
     assert lines["intermediate shaft"] == pytest.approx(0.4)
@@ -196,18 +197,18 @@ def test_bifurcation_sweeps_up_and_down_by_continuation():
 
 
 def test_frequency_response_records_both_directions():
-    fr = ts.frequency_response(None, [0.9, 1.2], transient=10, n_periods=1, steps_per_period=N)
+    fr = vib.frequency_response(None, [0.9, 1.2], transient=10, n_periods=1, steps_per_period=N)
     assert set(fr.sweeps) == {"up", "down"}
     for d in ("up", "down"):
         assert fr.sweeps[d]["rms"].shape == (2, 2) and np.all(np.isfinite(fr.sweeps[d]["rms"]))
         assert not fr.diverged[d].any()
     # The down sweep's first value (ω = 1.2) starts from zero: the dense history alone.
     om = ts.frequencies(TwoStageParams(), 1.2, 0.0, 11, 0)
-    _, X = ts.dense_history(TwoStageParams(), np.zeros(30), om, N, 1.2, 10)
-    alone = ts.dte_statistics(X[1:])
+    _, X = vib.dense_history(TwoStageParams(), np.zeros(30), om, N, 1.2, 10)
+    alone = vib.dte_statistics(X[1:])
     assert np.array_equal(fr.sweeps["down"]["rms"][1], alone.rms)
     # The single pair as a one-mesh train: one column.
-    one = ts.frequency_response(ModelParams(), [0.9, 1.2], transient=10, n_periods=2,
+    one = vib.frequency_response(ModelParams(), [0.9, 1.2], transient=10, n_periods=2,
                                 steps_per_period=N, direction="up")
     assert set(one.sweeps) == {"up"} and one.sweeps["up"]["rms"].shape == (2, 1)
 
@@ -311,3 +312,32 @@ def test_diverging_train_run_exits_3_with_one_line(capsys):
                          *SMALL)
     assert code == cli.EXIT_DIVERGED and out == ""
     assert len(err.strip().splitlines()) == 1 and "diverged at period 5" in err
+
+
+# ----------------------------------------------------------------------------------
+# The findings page
+# ----------------------------------------------------------------------------------
+
+
+def test_reproduce_two_stage_quick_writes_the_page_and_resumes(capsys, tmp_path):
+    out = tmp_path / "page"
+    code, stdout, err = run(capsys, "reproduce-two-stage", "--out", str(out), "--quick", "--no-progress")
+    assert code == 0, err
+    text = (out / "README.md").read_text()
+    for head in ("## (a) The chaos onset", "## (b) Regimes", "## (c) What the assembly phase"):
+        assert head in text
+    figures = sorted(p.name for p in out.glob("*.png"))
+    assert {"lyapunov.png", "bifurcation.png", "frequency_response.png",
+            "phase23_regimes.png"} <= set(figures)
+    for name in figures:
+        assert f"]({name})" in text
+    data = json.loads((out / "findings.json").read_text())
+    # The onset table's numbers are the computed ones.
+    o = data["onsets"]["train 0"]["omega_lyapunov"]
+    assert (f"| {o:.3f} |" in text) if o is not None else ("| none |" in text)
+    timing = json.loads((out / "cache" / "timing.json").read_text())
+    n_blocks = len(timing)
+    # A rerun computes nothing: every block comes from the cache.
+    code, _, _ = run(capsys, "reproduce-two-stage", "--out", str(out), "--quick", "--no-progress")
+    assert code == 0
+    assert f"read {n_blocks} of them from the cache" in (out / "README.md").read_text()

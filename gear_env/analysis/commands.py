@@ -428,7 +428,7 @@ def _mesh_labels(train) -> tuple[str, ...]:
 
 
 def _frequency_response(args) -> int:
-    from gear_env.analysis import two_stage as ts
+    from gear_env.analysis import vibration as vib
     from gear_env.analysis.plotting import frequency_response_figure
 
     params, train = _vibration_params(args)
@@ -438,7 +438,7 @@ def _frequency_response(args) -> int:
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
     _figure_out(args)
-    fr = ts.frequency_response(params, grid, variance=variance, seed=seed, transient=transient,
+    fr = vib.frequency_response(params, grid, variance=variance, seed=seed, transient=transient,
                                n_periods=periods, steps_per_period=steps, direction=args.direction,
                                **noise_options_from_args(args))
     if args.out is not None:
@@ -464,7 +464,7 @@ def _frequency_response(args) -> int:
 
 
 def _order_spectrum(args) -> int:
-    from gear_env.analysis import two_stage as ts
+    from gear_env.analysis import vibration as vib
     from gear_env.analysis.plotting import order_spectrum_figure
 
     params, train = _vibration_params(args)
@@ -474,10 +474,10 @@ def _order_spectrum(args) -> int:
     transient = v.integer_at_least("--transient", args.transient, 0)
     periods = v.integer_at_least("--periods", args.periods, 1)
     _figure_out(args)
-    lines = ts.spectrum_lines(params)
+    lines = vib.spectrum_lines(params)
     max_order = (v.positive("--max-order", args.max_order) if args.max_order is not None
                  else 2.5 * max(lines.values()) / 2.0)
-    spec = ts.order_spectrum(params, omega, variance=variance, seed=seed, transient=transient,
+    spec = vib.order_spectrum(params, omega, variance=variance, seed=seed, transient=transient,
                              n_periods=periods, steps_per_period=steps,
                              **noise_options_from_args(args))
     if args.out is not None:
@@ -505,6 +505,7 @@ def _order_spectrum(args) -> int:
 
 def _contact(args) -> int:
     from gear_env.analysis import two_stage as ts
+    from gear_env.analysis import vibration as vib
     from gear_env.analysis.plotting import dte_history_figure
 
     params, train = _vibration_params(args)
@@ -516,11 +517,11 @@ def _contact(args) -> int:
     _figure_out(args)
     om = ts.frequencies(params, omega, variance, transient + periods, seed,
                         **noise_options_from_args(args))
-    tau, X = ts.dense_history(params, ts._x0(params, None), om, steps, omega, transient)
-    st = ts.dte_statistics(X[1:], params)
+    tau, X = vib.dense_history(params, ts._x0(params, None), om, steps, omega, transient)
+    st = vib.dte_statistics(X[1:], params)
     if args.out is not None:
         last = min(X.shape[0], 4 * ts.common_periods(params) * steps + 1)  # the last 4 strobes
-        dte = X[-last:, list(ts.dte_coords(params))] / ts.backlashes(params)[None, :]
+        dte = X[-last:, list(vib.dte_coords(params))] / vib.backlashes(params)[None, :]
         _wrote(args, dte_history_figure(
             tau[-last:], dte, args.out, mesh_labels=_mesh_labels(train),
             title=f"ω = {omega:g}: contact loss {', '.join(f'{c:.3f}' for c in st.contact_loss)}, "

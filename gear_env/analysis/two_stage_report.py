@@ -33,6 +33,7 @@ from gear_env import train_dynamics as td
 from gear_env.analysis import plotting
 from gear_env.analysis import regime as reg
 from gear_env.analysis import two_stage as ts
+from gear_env.analysis import vibration as vib
 from gear_env.analysis.bifurcation import bifurcation as single_bifurcation
 from gear_env.analysis.claims import PAPER_ONSET
 from gear_env.parallel import atomic_write_bytes
@@ -228,10 +229,10 @@ def reproduce_two_stage(out, *, quick: bool = False, progress: bool = True) -> P
 
     # Frequency response, up and down.
     fgrid = np.linspace(s.map_min, s.map_max, s.fr_num)
-    fr_train = cache.get("response-train", lambda: ts.frequency_response(
+    fr_train = cache.get("response-train", lambda: vib.frequency_response(
         train, fgrid, transient=s.fr_train[0], n_periods=s.fr_train[1],
         steps_per_period=s.steps).to_json())
-    fr_single = cache.get("response-single", lambda: ts.frequency_response(
+    fr_single = cache.get("response-single", lambda: vib.frequency_response(
         single, fgrid, transient=s.fr_single[0], n_periods=s.fr_single[1],
         steps_per_period=s.steps).to_json())
 
@@ -240,10 +241,10 @@ def reproduce_two_stage(out, *, quick: bool = False, progress: bool = True) -> P
     specs = {}
     for w in spec_omegas:
         specs[w] = {
-            "train": cache.get("spectrum-train", lambda w=w: _spectrum_json(ts.order_spectrum(
+            "train": cache.get("spectrum-train", lambda w=w: _spectrum_json(vib.order_spectrum(
                 train, w, transient=s.spec_train[0], n_periods=s.spec_train[1],
                 steps_per_period=s.steps)), omega=w),
-            "single": cache.get("spectrum-single", lambda w=w: _spectrum_json(ts.order_spectrum(
+            "single": cache.get("spectrum-single", lambda w=w: _spectrum_json(vib.order_spectrum(
                 single, w, transient=s.spec_single[0], n_periods=s.spec_single[1],
                 steps_per_period=s.steps)), omega=w),
         }
