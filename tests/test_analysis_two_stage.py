@@ -306,12 +306,18 @@ def test_bad_train_choice_is_argparse_exit_2(capsys):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
-def test_diverging_train_run_exits_3_with_one_line(capsys):
-    # ω = 0.001 with 64 steps: h = 98 in τ, far beyond RK4's stability.
-    code, out, err = run(capsys, "poincare", "--omega", "0.001", "--transient", "0", "--periods", "2",
-                         *SMALL)
+@pytest.mark.parametrize("command, counts, period", [("poincare", ["--periods", "2"], 5),
+                                                     ("classify", ["--periods", "64"], 5),
+                                                     ("lyapunov", ["--periods", "2"], 5),
+                                                     ("contact", ["--periods", "2"], 1)])
+def test_diverging_train_run_exits_3_with_one_line(capsys, command, counts, period):
+    # ω = 0.001 with 64 steps: h = 98 in τ, far beyond RK4's stability. The strobed maps name
+    # the first bad common period by its last stage-1 mesh period (5); the dense history of
+    # `contact` sees every step, so it names stage-1 mesh period 1 itself.
+    code, out, err = run(capsys, command, "--omega", "0.001", "--transient", "0", *counts, *SMALL)
     assert code == cli.EXIT_DIVERGED and out == ""
-    assert len(err.strip().splitlines()) == 1 and "diverged at period 5" in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and f"diverged at period {period}:" in lines[0] and "too coarse" in lines[0]
 
 
 # ----------------------------------------------------------------------------------

@@ -94,10 +94,9 @@ def _classify_train(args, train) -> int:
                                         transient=transient, n_periods=periods,
                                         steps_per_period=steps, record=min(periods, 500), **noise)
     if not np.isfinite(lam[0]):
-        bad = np.flatnonzero(v.bad_rows(np.vstack([pts[0], final])))
-        k = int(bad[0]) if bad.size else pts.shape[1]
-        raise v.divergence_error((transient + periods - pts.shape[1] + k + 1) * train.mesh1_periods,
-                                 omega, steps)
+        # Rerun the reference alone to name the first diverged period (raises DivergenceError).
+        ts.poincare_section(train, omega, variance=variance, seed=seed, transient=0,
+                            n_points=transient + periods, steps_per_period=steps, **noise)
     r = ts._classify_points(float(lam[0]), pts[0][-reg.DEFAULT_WINDOW:], omega, variance,
                             reg.DEFAULT_LYAPUNOV_TOL, ind.DEFAULT_PERIOD_TOL)
     if args.out is not None:
