@@ -526,6 +526,19 @@ def _render(s, onsets, fine, grid, reg_single, reg_train, pgrid, phases, reg_pha
     add("")
     add(f"![Frequency response]({figs['response']})")
     add("")
+    w_fr = np.asarray(fr_train["omega"])
+    cl2 = np.maximum(*(np.asarray(fr_train["sweeps"][d]["contact_loss"], dtype=float)[:, 1]
+                       for d in ("up", "down")))
+    cl_pair = np.maximum(*(np.asarray(fr_single["sweeps"][d]["contact_loss"], dtype=float)[:, 0]
+                           for d in ("up", "down")))
+    only2 = [float(x) for x in w_fr[(cl2 > 0) & (cl_pair == 0)]]
+    hyst_pair, hyst_1 = set(_hysteresis(fr_single, 0)), set(_hysteresis(fr_train, 0))
+    add(f"Mesh 2 loses contact at {_fmt_list([float(x) for x in w_fr[cl2 > 0]])}; of these the "
+        f"single pair keeps contact at {_fmt_list(only2)}: impacts that only the second mesh has. "
+        "The up and down sweeps of the pair differ (coexisting attractors) at "
+        f"{_fmt_list(sorted(hyst_pair - hyst_1))} where the train's mesh 1 does not, and the train's "
+        f"mesh 1 at {_fmt_list(sorted(hyst_1 - hyst_pair))} where the pair does not.")
+    add("")
     add("| system | mesh | ω where the up and down sweeps' RMS DTE differ by > 0.02 (jumps, "
         "coexisting attractors) | peak RMS (up) at ω | largest contact-loss share (ω) | largest "
         "back-side share (ω) |")
@@ -558,10 +571,11 @@ def _render(s, onsets, fine, grid, reg_single, reg_train, pgrid, phases, reg_pha
     add("## (c) What the assembly phase φ23 changes")
     add("")
     add("φ23 + 2π k z3/z2 is the same train started k stage-1 mesh periods later "
-        "(tests/test_train_checks.py, phase invariance), so with z3/z2 = 28/70 = 2/5 only φ23 modulo "
-        f"2π/5 = {PHASE_PERIOD:.4f} rad matters: gcd(70, 28) = 14 leaves 5 distinct relative "
-        "positions of the two meshes' tooth contacts per common period instead of 70 (gcd 1). The "
-        f"sweep takes {len(phases)} phases across that range.")
+        "(tests/test_train_checks.py, phase invariance), so only φ23 modulo 2π/q matters, q = "
+        "z2/gcd(z2, z3): with 28/70, gcd 14 and q = 5, the range is "
+        f"[0, 2π/5) = [0, {PHASE_PERIOD:.4f}) rad. With coprime teeth (gcd 1, q = 70) the same "
+        "argument would leave only [0, 2π/70): a large gcd is what leaves room for the phase to "
+        f"matter (the notes' inference). The sweep takes {len(phases)} phases across the range.")
     add("")
     add(f"![Regimes against φ23]({figs['phase']})")
     add("")
@@ -590,8 +604,8 @@ def _render(s, onsets, fine, grid, reg_single, reg_train, pgrid, phases, reg_pha
     add("")
     n_qp_pair = sum(r["regime"] == "quasi-periodic" for r in reg_single)
     n_qp_train = sum(r["regime"] == "quasi-periodic" for r in reg_train)
-    add(f"- **Quasi-periodic responses.** On the grid the train is quasi-periodic at {n_qp_train} "
-        f"points against the pair's {n_qp_pair}. The reverse-idler paper (JSV 182, 1995: two "
+    add(f"- **Quasi-periodic responses.** Quasi-periodic grid points: train {n_qp_train}, single "
+        f"pair {n_qp_pair} (of {len(grid)}). The reverse-idler paper (JSV 182, 1995: two "
         "backlash nonlinearities, quasi-periodic responses prevalent) "
         + ("is consistent with this: the second clearance adds quasi-periodic motion."
            if n_qp_train > n_qp_pair else
@@ -605,8 +619,17 @@ def _render(s, onsets, fine, grid, reg_single, reg_train, pgrid, phases, reg_pha
            "chaotic": any(r["regime"] == "chaotic" for r in reg_train)}
     found = [k for k, x in has.items() if x]
     missing = [k for k, x in has.items() if not x]
+    known = [abs(x) for x in shifts if x is not None]
+    fine_text = ("" if not fine else
+                 f" ({_onset(fine['train']['omega_lyapunov'], s.onset_from)} against "
+                 f"{_onset(fine['single']['omega_lyapunov'], s.onset_from)} on reproduce's finer grid)")
     add(f"- **Chaos onset.** Without noise the train's onset is {_fmt(tl[0])} against the pair's "
-        f"{_fmt(sl[0])}; with noise the train's onset {trend(tl)}, the pair's {trend(sl)}. "
+        f"{_fmt(sl[0])}{fine_text}: the second stage, coupled through a shaft that takes ε2 = "
+        f"{TwoStageParams().eps2:g} of mesh 1's compliance, barely moves stage 1's onset. Under noise "
+        f"the train's onset stays within {_fmt(max(known) if known else None)} of the pair's at "
+        f"every variance, so the noise trend is the pair's: it {trend(tl)}, unlike the paper's "
+        "falling onsets (1.069 → 0.9; this model's single pair, too, does not reproduce them: "
+        "docs/reproduction/REPORT.md). "
         "Al-shyyab & Kahraman (2005, unchecked) report period-one, sub-harmonic and chaotic motions "
         "in a two-stage torsional train with backlash; on this grid the train shows "
         f"{', '.join(found) or 'none of them'}"
@@ -618,9 +641,11 @@ def _render(s, onsets, fine, grid, reg_single, reg_train, pgrid, phases, reg_pha
         f" of {len(base)} grid points. Kahraman (1994) finds the mesh phasing shapes a multi-mesh "
         "train's dynamic forces; the notes' inference that the phase matters most at a large "
         "gcd(z2, z3) is not tested here beyond this one gear set (gcd 14).")
-    add("- **New.** No published open code computes these for a nonlinear two-stage helical train "
-        "with backlash, time-varying mesh properties and a flexible intermediate shaft: the numbers "
-        "above are this model's, at the stated settings, and are reproduced by one command.")
+    add("- **New.** A search of public code (issue 26) found no open nonlinear model of a two-stage "
+        "train with backlash and time-varying mesh stiffness; the numbers above are this model's, "
+        "at the stated settings, reproduced by one command. New here: the onset's insensitivity "
+        "to the second stage, the impacts that only mesh 2 has, the coexisting attractors of the "
+        "pair that the train loses, and the measured reach of the assembly phase.")
     add("")
     return "\n".join(L) + "\n"
 
