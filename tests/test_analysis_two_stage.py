@@ -347,3 +347,17 @@ def test_reproduce_two_stage_quick_writes_the_page_and_resumes(capsys, tmp_path)
     code, _, _ = run(capsys, "reproduce-two-stage", "--out", str(out), "--quick", "--no-progress")
     assert code == 0
     assert f"read {n_blocks} of them from the cache" in (out / "README.md").read_text()
+
+
+def test_vibration_commands_run_the_single_pair_as_one_mesh(capsys):
+    code, out, err = run(capsys, "contact", "--omega", "1.2", "--transient", "20", "--periods", "10",
+                         "--steps-per-period", str(N), "--json")
+    assert code == 0, err
+    data = strict(out)
+    assert data["train"] == "single" and data["model"] == "default"
+    assert len(data["contact_loss"]) == 1 and 0.0 < data["contact_loss"][0] < 1.0
+    # The same shares from the single pair's own kernel, counted by hand.
+    om = np.full(30, 1.2)
+    x = dyn.period_map(np.zeros(14), om[:20], steps_per_period=N, record=1)[-1]
+    _, X = dyn.time_history(x, om[20:], steps_per_period=N)
+    assert data["contact_loss"][0] == pytest.approx(np.mean(np.abs(X[1:, dyn.X13]) < 1.0), abs=0)

@@ -97,7 +97,7 @@ def _classify_train(args, train) -> int:
         # Rerun the reference alone to name the first diverged period (raises DivergenceError).
         ts.poincare_section(train, omega, variance=variance, seed=seed, transient=0,
                             n_points=transient + periods, steps_per_period=steps, **noise)
-    r = ts._classify_points(float(lam[0]), pts[0][-reg.DEFAULT_WINDOW:], omega, variance,
+    r = ts.classify_points(float(lam[0]), pts[0][-reg.DEFAULT_WINDOW:], omega, variance,
                             reg.DEFAULT_LYAPUNOV_TOL, ind.DEFAULT_PERIOD_TOL)
     if args.out is not None:
         from gear_env.analysis.plotting import poincare_panels_figure

@@ -127,10 +127,10 @@ def frequencies(params: TwoStageParams, omega: float, variance: float, n_common:
     stage-1 clock sees exactly what the single pair would (noise on the input speed).
     """
     noise, noise_tau = check_noise(noise, noise_tau)
-    if noise == "iid-step" and not isinstance(params, ModelParams):
+    if noise == "iid-step":
         raise ValueError(
-            "`noise` must be 'iid-period' or 'ou' for the two-stage train (its kernel holds Ω1 "
-            "over a stage-1 mesh period), got 'iid-step'."
+            "`noise` must be 'iid-period' or 'ou' here (the two-stage kernel and these analyses "
+            "hold Ω1 over each stage-1 mesh period), got 'iid-step'."
         )
     q = common_periods(params)
     flat = mesh_frequencies(omega, variance, n_common * q, np.random.default_rng(seed),
@@ -450,9 +450,8 @@ def lyapunov(
     steps = v.integer_at_least("steps_per_period", steps_per_period, 8)
     n_periods = v.integer_at_least("n_periods", n_periods, 1)
     transient = v.integer_at_least("transient", transient, 0)
-    # The running estimate: one sweep per quarter would repeat work; instead record the
-    # points and recompute the separation history from the map itself (cheap: the map is
-    # the cost, and benettin_map is called once with a logging step).
+    # The running estimate λ_m: the step logs each period's separation before
+    # benettin_map renormalises it (renormalisation every common period).
     om = frequencies(params, omega, variance, transient + n_periods, seed, noise=noise,
                      noise_tau=noise_tau)
     sc, shc = params.pack()
@@ -484,8 +483,9 @@ def lyapunov(
                           float(variance))
 
 
-def _classify_points(lam: float, pts: np.ndarray, omega: float, variance: float,
+def classify_points(lam: float, pts: np.ndarray, omega: float, variance: float,
                      lyapunov_tol: float, period_tol: float) -> RegimeResult:
+    """The regime rule on λ and a window of common-period points (n, 30); "diverged" if NaN."""
     xy = np.ascontiguousarray(pts[:, list(MESH_COORDS)])
     if not (np.isfinite(lam) and np.all(np.isfinite(xy))):
         return RegimeResult("diverged", None, math.nan, math.nan, omega, variance)
@@ -537,7 +537,7 @@ def classify_sweep(
                                  n_periods=n_periods, steps_per_period=steps_per_period,
                                  record=window, noise=noise, noise_tau=noise_tau)
     grid = np.array(omegas, dtype=np.float64).reshape(-1)
-    return tuple(_classify_points(float(lam[i]), pts[i], float(grid[i]), float(variance),
+    return tuple(classify_points(float(lam[i]), pts[i], float(grid[i]), float(variance),
                                   lyapunov_tol, period_tol) for i in range(grid.shape[0]))
 
 
