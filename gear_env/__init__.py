@@ -1,6 +1,7 @@
 """gear_env: nonlinear helical-gear dynamics, chaos analysis and a Gymnasium benchmark.
 
-Importing the package registers ``gear_env/HelicalGear-v0`` and the task suite
+Importing the package registers ``gear_env/HelicalGear-v0``, ``gear_env/TwoStage-v0``
+(the two-stage train) and the task suite
 (:mod:`gear_env.suite`) with Gymnasium (>= 0.29.1; what differs between Gymnasium lines
 is decided once in :mod:`gear_env._compat`).
 """
@@ -38,6 +39,17 @@ if ENV_ID not in registry:
         entry_point="gear_env.envs.helical_gear:HelicalGearEnv",
         # The native vector env where Gymnasium has the 1.x vector API (gear_env._compat).
         **vector_registration("gear_env.envs.vector:HelicalGearVectorEnv"),
+        max_episode_steps=256,
+    )
+
+#: The two-stage train (docs/MODEL.md, "Two-stage train"), single and native vector env.
+TWO_STAGE_ID = "gear_env/TwoStage-v0"
+
+if TWO_STAGE_ID not in registry:
+    register(
+        id=TWO_STAGE_ID,
+        entry_point="gear_env.envs.twostage:TwoStageEnv",
+        **vector_registration("gear_env.envs.twostage:TwoStageVectorEnv"),
         max_episode_steps=256,
     )
 

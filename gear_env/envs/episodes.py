@@ -152,6 +152,27 @@ def sample_episode(
     return float(spec), variance
 
 
+def refill_stream(state, i: int, noise_mode: int, n_sub: int) -> None:
+    """Append a block of normals to env i's Δω stream in ``state``, compacting its row.
+
+    ``state`` holds the stream fields of ``EnvState`` (``z``, ``zlen``, ``zpos``, ``rng``,
+    ``sd``); ``noise_mode`` and ``n_sub`` are ``EnvConfig.noise_args[0]`` and ``[3]``.
+    The single-pair and the two-stage cores both refill through here.
+    """
+    s = state
+    block = noise_block(s.rng[i], s.sd[i], noise_mode, NOISE_BLOCK * max(n_sub, 1))
+    rest = s.z[i, s.zpos[i] : s.zlen[i]].copy()
+    need = rest.shape[0] + block.shape[0]
+    if need > s.z.shape[1]:
+        z = np.zeros((s.z.shape[0], 2 * need))
+        z[:, : s.z.shape[1]] = s.z
+        s.z = z
+    s.z[i, : rest.shape[0]] = rest
+    s.z[i, rest.shape[0] : need] = block
+    s.zlen[i] = need
+    s.zpos[i] = 0
+
+
 def noise_block(rng: np.random.Generator, sd: float, noise_mode: int = 0,
                 size: int = NOISE_BLOCK) -> np.ndarray:
     """The next ``size`` normals of the env's stream, drawn as noise.py does.

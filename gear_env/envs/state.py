@@ -26,9 +26,9 @@ from gear_env.envs.config import (
     EnvConfig,
 )
 from gear_env.envs.episodes import (
-    noise_block,
     plant_observation,
     plant_params,
+    refill_stream,
     sample_episode,
     sample_plant,
 )
@@ -252,19 +252,8 @@ class Core:
     # ------------------------------------------------------------------ the stream
     def refill(self, i: int) -> None:
         """Append a block of normals to env i's Δω stream (compacting its row)."""
-        s = self.state
         mode, _, _, n_sub = self.cfg.noise_args
-        block = noise_block(s.rng[i], s.sd[i], mode, NOISE_BLOCK * max(n_sub, 1))
-        rest = s.z[i, s.zpos[i] : s.zlen[i]].copy()
-        need = rest.shape[0] + block.shape[0]
-        if need > s.z.shape[1]:
-            z = np.zeros((s.num_envs, 2 * need))
-            z[:, : s.z.shape[1]] = s.z
-            s.z = z
-        s.z[i, : rest.shape[0]] = rest
-        s.z[i, rest.shape[0] : need] = block
-        s.zlen[i] = need
-        s.zpos[i] = 0
+        refill_stream(self.state, i, mode, n_sub)
 
     def draw(self, i: int, a_in: np.ndarray, delta: np.ndarray, omegas: np.ndarray,
              om_steps: np.ndarray | None = None) -> None:

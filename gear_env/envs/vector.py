@@ -325,7 +325,7 @@ class HelicalGearVectorEnv(CoreAccess, VectorEnv):
             "diverged": put(s.diverged[idx], np.bool_),
         }
         if state is not None:
-            info["state"] = put(state, np.float64, (dyn.N_STATE,))
+            info["state"] = put(state, np.float64, state.shape[1:])
         for key in list(info):
             info["_" + key] = mask.copy()
         return info
