@@ -162,10 +162,14 @@ class ClosedLoopTwin:
         self.tau = 0.0
         self.ok = True
 
-    def step(self, action, main_state, main_tau: float) -> None:
-        """Step the twin under ``action`` and renormalise it against ``main_state``."""
+    def _reobserve(self, s) -> None:
+        """Recompute the twin's observation from its renormalised window (the env's own rule)."""
         from gear_env.envs.state import reobserve
 
+        reobserve(self.cfg, s)
+
+    def step(self, action, main_state, main_tau: float) -> None:
+        """Step the twin under ``action`` and renormalise it against ``main_state``."""
         _, _, terminated, _, _ = self.env.step(action)
         s = self.u.get_state()
         # The distance is that of the 14 states; the window and the last action (the
@@ -192,7 +196,7 @@ class ClosedLoopTwin:
             s.x[0] = main_state.x[0] + (s.x[0] - main_state.x[0]) * f
             s.win[0] = main_state.win[0] + (s.win[0] - main_state.win[0]) * f
             s.a[0] = main_state.a[0] + (s.a[0] - main_state.a[0]) * f
-        reobserve(self.cfg, s)
+        self._reobserve(s)
         self.u.set_state(s)
         self.obs = s.obs[0].copy()
 

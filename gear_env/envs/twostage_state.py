@@ -368,3 +368,17 @@ class TwoStageCore:
         raise ValueError("`kpis` is not available for the two-stage env (its kernel has no "
                          "per-RK4-step KPI accumulator); use gear_env.train_dynamics.time_history.")
 
+
+
+def reobserve_two_stage(cfg: TwoStageConfig, state: TwoStageState) -> None:
+    """Recompute every env's observation, D and period from its window (in place).
+
+    The two-stage form of ``gear_env.envs.state.reobserve``: `_ts_post` with no new
+    points, for a state whose window or last action was edited (the closed-loop twin).
+    """
+    none = np.empty((0, td.N_STATE))
+    ratios = np.zeros((2, MAX_PERIOD))
+    for i in range(state.num_envs):
+        d, period, _ = ts._ts_post(none, state.win[i], state.obs[i], state.a[i],
+                                   state.omega0_n[i], cfg.history, cfg.dispersion_window, ratios)
+        state.d[i], state.period[i] = d, period
