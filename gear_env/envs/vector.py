@@ -310,10 +310,9 @@ class HelicalGearVectorEnv(CoreAccess, VectorEnv):
             arr[idx] = values
             return arr
 
-        p = self.config.periods_per_step
         info = {
             "omega": put(s.omegas[idx, -1], np.float64),
-            "mesh_frequencies": put(s.omegas[idx], np.float64, (p,)),
+            "mesh_frequencies": put(s.omegas[idx], np.float64, s.omegas.shape[1:]),
             "delta_omega": put(s.delta[idx, -1], np.float64),
             "delta_xi": put(s.dxi[idx], np.float64),
             "dispersion": put(s.d[idx], np.float64),
