@@ -174,15 +174,20 @@ def _load(path: Path) -> dict[str, Any]:
     return {"cells": {}}
 
 
-def run_cell(path: Path, key: str, episodes: int) -> None:
-    """Measure one cell with v1's pruning rule (resumable)."""
+def run_cell(path: Path, key: str, episodes: int, prune: bool = True) -> None:
+    """Measure one cell with v1's pruning rule (resumable); ``prune=False`` measures all.
+
+    Without pruning, an entry stored as "pruned" is measured and replaced.
+    """
     order = ["no-control", *CEILINGS, *[n for n in _open_names() if n != "no-control"]]
     for name in order:
         cell = _load(path)["cells"].get(key, {})
-        if name in cell:
+        if name in cell and (prune or cell[name] != "pruned"):
             continue
         status = verdict(cell)[0]
-        if status == "open-wins" or (all(n in cell for n in CEILINGS) and status == "no-ceiling"):
+        decided = status == "open-wins" or (all(n in cell for n in CEILINGS)
+                                            and status == "no-ceiling")
+        if prune and decided:
             store(path, key, name, "pruned")
             continue
         result = measure(key, name, episodes)
@@ -251,6 +256,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=EPISODES)
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--report", action="store_true", help="only rebuild the markdown table")
+    p.add_argument("--no-prune", action="store_true",
+                   help="measure every controller of the cells, also where the verdict is decided")
     args = p.parse_args(argv)
     path = Path(args.out)
     try:
@@ -277,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
             path.parent.mkdir(parents=True, exist_ok=True)
             atomic_write_bytes(path, (json.dumps(head, indent=1) + "\n").encode())
         for k in keys:
-            run_cell(path, k, episodes)
+            run_cell(path, k, episodes, prune=not args.no_prune)
     report(path)
     print(f"wrote {path}, {path.with_suffix('.md')}")
     return 0
