@@ -306,6 +306,10 @@ SPLITS_V1 += (
         generalisation="interpolation", omega0=1.2, control="damping"),
 )
 
+# The two-stage train (gear_env/TwoStage-v0) has no v1 split: its feasibility map
+# (python -m agents.feasibility_twostage, docs/results/feasibility_twostage.md) has no
+# feasible cell (the privileged train-lqr is 0.00 regular in all 9; docs/SUITE.md).
+
 #: Every registered split: the v0 tier, then v1.
 SPLITS: tuple[Split, ...] = SPLITS_V0 + SPLITS_V1
 #: The tasks of v0 (``agents.benchmark``'s) and of v1.
