@@ -15,8 +15,9 @@ The subpackages are layers; each imports only the layers below it (``LAYERS``, c
   ``SB3Agent``) and ``python -m agents.evaluate``;
 - :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over
   ``jobs`` (the grid of jobs), ``report`` (the results page), ``stats``, ``curves``,
-  ``feasibility`` and ``suite_reference``. ``agents.feasibility`` and
-  ``agents.suite_reference`` are the aliases of their two CLIs.
+  ``feasibility`` (with ``feasibility_twostage``, the two-stage env's map) and
+  ``suite_reference``. ``agents.feasibility``, ``agents.feasibility_twostage`` and
+  ``agents.suite_reference`` are the aliases of their CLIs.
 
 Importing ``agents`` is cheap: numba, torch and stable-baselines3 load only when an
 episode runs, a model is trained or one is loaded.
@@ -32,7 +33,7 @@ LAYERS = (
     ("agents.controllers", "agents.learning"),
     ("agents.evaluate",),
     ("agents.benchmark",),
-    ("agents", "agents.feasibility", "agents.suite_reference"),
+    ("agents", "agents.feasibility", "agents.feasibility_twostage", "agents.suite_reference"),
 )
 
 __all__ = ["CONTROLLER_NAMES", "LAYERS", "EnvInfo", "make_controller"]
