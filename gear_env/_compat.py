@@ -52,7 +52,7 @@ HAS_AUTORESET_MODE: bool = hasattr(_gym_vector, "AutoresetMode")
 
 NATIVE_VECTOR: bool = HAS_VECTOR_API and HAS_VECTOR_ENTRY_POINT
 
-#: The documented fallback where the native vector env is unavailable (README, errors).
+#: The documented fallback where the native vector env is unavailable (docs/ENV.md, errors).
 FALLBACK_NOTE: str = (
     "On Gymnasium 0.29 the native vector env (HelicalGearVectorEnv, gym.make_vec's "
     '"vector_entry_point") needs the 1.x vector API and is not registered, so '

@@ -19,7 +19,7 @@ from gear_env._compat import FALLBACK_NOTE, HAS_VECTOR_API, NATIVE_VECTOR, Autor
 from gear_env.envs import HelicalGearEnv, HelicalGearVectorEnv
 from gear_env.envs import sb3 as gear_sb3
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ENV_PAGE = Path(__file__).resolve().parents[1] / "docs" / "ENV.md"
 IDS = [gear_env.ENV_ID, *(s.id for s in suite.SPLITS)]
 
 
@@ -39,9 +39,9 @@ def test_flags_describe_the_installed_gymnasium():
         assert AutoresetMode is gym.vector.AutoresetMode
 
 
-def test_fallback_sentence_is_documented_in_the_readme():
+def test_fallback_sentence_is_documented_on_the_env_page():
     assert FALLBACK_NOTE.count(". ") == 0 and FALLBACK_NOTE.endswith(".")  # one sentence
-    assert _flat(FALLBACK_NOTE) in _flat(README.read_text())
+    assert _flat(FALLBACK_NOTE) in _flat(ENV_PAGE.read_text())
 
 
 def test_every_id_is_registered_and_makes_a_single_env_on_this_line():
