@@ -43,7 +43,7 @@ Why these numbers: the windows are those of
 damping or a smaller f_at make it periodic by itself, which would make the task
 trivial); the difficulty of each test split (``no-control`` and ``random`` at most 0.3
 closed-loop regular) is measured by ``python -m agents.suite_reference`` and reported
-in the README's suite table, and written to ``gear_env/suite_reference.json``, which
+in the suite tables (README.md, docs/SUITE.md), and written to ``gear_env/suite_reference.json``, which
 :func:`normalized_score` reads.
 
 Redesigned after that measurement (10 episodes from each test split's eval seed):

@@ -22,7 +22,7 @@ static-detuning runs with its defaults (8 noise seeds, a grid of 20, ω0 rounded
 observed ω0, as an engineer without the hidden parameters would. The whole run took
 about 3 minutes on one core (10 episodes; the per-pair wall time is in the JSON).
 
-``--markdown`` prints the README's suite tables from the JSON (no evaluation).
+``--markdown`` prints the suite tables of the README and docs/SUITE.md from the JSON (no evaluation).
 
 Suite v1: ``--v1-from docs/results/feasibility.json`` writes the ``"v1"`` block from the
 feasibility map (no-control, random, the constant grid, the privileged ceiling; 20
@@ -457,7 +457,7 @@ def best_trained(results: Any, split, empty: str = "—") -> str:
 
 
 def markdown(data: dict[str, Any], results: dict[str, Any] | None = None) -> str:
-    """The README's suite table (one row per split) from the reference JSON.
+    """The v0 suite table of docs/SUITE.md (one row per split) from the reference JSON.
 
     The "best trained" column comes from a benchmark ``results.json`` when given.
     """
@@ -499,7 +499,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="keep the pairs already in --out")
     p.add_argument("--splits", default=None, help="comma-separated suite ids (default all)")
     p.add_argument("--markdown", action="store_true",
-                   help="print the README suite tables (v0, then v1) from --out and exit")
+                   help="print the suite tables of README.md and docs/SUITE.md (v0, then v1) "
+                        "from --out and exit")
     p.add_argument("--v1-from", type=Path, default=None, metavar="FEASIBILITY.json",
                    help="write the v1 block of --out from agents.benchmark.feasibility's JSON and exit")
     p.add_argument("--v1-baselines", action="store_true",
