@@ -10,7 +10,10 @@ The subpackages are layers; each imports only the layers below it (``LAYERS``, c
 - :mod:`agents.controllers` (the classical controllers, each with a ``reads``
   attribute; the observation-only ones that tune call the judge) and
   :mod:`agents.learning` (``train(algo, ...)``, the whole of ``train.py``; rewards; the
-  zoo ymls): side by side, neither imports the other;
+  zoo ymls; the registry of learned agents and what each read, ``learning.learned``):
+  side by side, neither imports the other;
+- :mod:`agents.teaching`: learning from a controller (BC, DAgger, RLPD demonstrations)
+  and ``train_agent``, which trains any learned agent by name;
 - :mod:`agents.evaluate`: agents by name (``parse_agent``: a controller or ``sb3:DIR``,
   ``SB3Agent``) and ``python -m agents.evaluate``;
 - :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over
@@ -30,6 +33,7 @@ LAYERS = (
     ("agents.envs",),
     ("agents.evaluation",),
     ("agents.controllers", "agents.learning"),
+    ("agents.teaching",),
     ("agents.evaluate",),
     ("agents.benchmark",),
     ("agents", "agents.feasibility", "agents.suite_reference"),

@@ -16,13 +16,20 @@ from typing import Any
 import gymnasium as gym
 
 DEFAULT_ENV_ID = "gear_env/HelicalGear-v0"
-ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm")
+#: Training methods on top of the SB3 algorithms (agents.learning.learned names each one's
+#: algorithm, teacher and training reads): imitation of ogy-delay (BC, DAgger), RLPD-style
+#: SAC with its demonstrations, and DAgger distillation of lqr.
+METHODS = ("bc-ogy", "dagger-ogy", "rlpd-ogy", "dagger-lqr")
+ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm", *METHODS)
 #: Algorithms that need an optional extra, and the extra: ``ppo_lstm`` is sb3-contrib's
 #: RecurrentPPO (an LSTM policy, for the partially observed tasks). The names are accepted
 #: everywhere; the benchmark's default agents are ``CORE_ALGOS``, which ``gear-env[train]``
 #: trains alone.
-ALGO_EXTRAS = {"ppo_lstm": "gear-env[recurrent]"}
-CORE_ALGOS = tuple(a for a in ALGOS if a not in ALGO_EXTRAS)
+ALGO_EXTRAS = {"ppo_lstm": "gear-env[recurrent]",
+               # the `imitation` library (BC, DAgger); see docs/ARCHITECTURE.md for its install
+               "bc-ogy": "gear-env[imitation]", "dagger-ogy": "gear-env[imitation]",
+               "dagger-lqr": "gear-env[imitation]"}
+CORE_ALGOS = tuple(a for a in ALGOS if a not in ALGO_EXTRAS and a not in METHODS)
 #: Algorithms whose policy carries a memory (an LSTM state) from step to step.
 RECURRENT_ALGOS = ("ppo_lstm",)
 

@@ -125,6 +125,10 @@ class SB3Agent:
         self.path = zip_path
         self.name = f"sb3:{algo}"
         self.recurrent = algo in RECURRENT_ALGOS
+        # A student with memory (agents.teaching.imitation, frame_stack: k) reads the last k
+        # observations, stacked as SB3's VecFrameStack did in training (zeros before the
+        # episode's first observation, oldest first).
+        self.frame_stack = int(self.config.get("frame_stack") or 1)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -135,6 +139,7 @@ class SB3Agent:
         """
         self.lstm_state = None  # the LSTM state carried by predict(obs), None = zeros
         self.episode_start = True
+        self.frames = None  # the stacked observations of frame_stack > 1, None = zeros
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """SB3's protocol, on raw env observations; a recurrent policy's state carried.
@@ -143,6 +148,13 @@ class SB3Agent:
             ``(action, state)``: the next LSTM state for a recurrent policy, else None.
         """
         obs = np.asarray(observation, dtype=np.float32)
+        if self.frame_stack > 1:
+            if self.frames is None or self.frames.shape[:-1] != obs.shape[:-1]:
+                self.frames = np.zeros((*obs.shape[:-1], obs.shape[-1] * self.frame_stack),
+                                       dtype=np.float32)
+            # rebinds, never writes in place: a twin's shallow copy keeps its own frames
+            self.frames = np.concatenate([self.frames[..., obs.shape[-1]:], obs], axis=-1)
+            obs = self.frames
         if self.obs_norm is not None and self.obs_norm.norm_obs:
             obs = self.obs_norm.normalize_obs(obs)
         if not self.recurrent or state is not None or episode_start is not None:
@@ -162,9 +174,9 @@ class SB3Agent:
         shallow copy sharing the network, with its own LSTM state (a copy of this one's
         now), so that the twin's steps do not advance the main episode's memory.
         """
-        if not self.recurrent:
+        if not self.recurrent and self.frame_stack == 1:
             return self
-        return copy.copy(self)  # predict rebinds .lstm_state, never writes into it
+        return copy.copy(self)  # predict rebinds .lstm_state and .frames, never writes into them
 
     def describe(self) -> dict[str, Any]:
         """Settings for the results page."""

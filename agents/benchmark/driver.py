@@ -54,7 +54,7 @@ from agents.benchmark.jobs import (
     run_job,
     suite_tasks,
 )
-from agents.benchmark.report import aggregate_results, write_figures, write_results_md
+from agents.benchmark.report import aggregate_results, with_learned, write_figures, write_results_md
 from agents.envs import ALGOS, CORE_ALGOS
 from agents.learning.training import check_algo_available
 from gear_env import _validate as v
@@ -247,6 +247,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"agents.benchmark: error: `--render-only` needs {src}, found none.", file=sys.stderr)
             return 2
         results = json.loads(src.read_text())
+        if "learned" not in results:  # pages published before the records (issue 27)
+            results = with_learned(results)
+            _write_json(src, results)
         timing_file = Path(args.out) / "timing.json"
         timing = json.loads(timing_file.read_text()) if timing_file.is_file() else None
         write_figures(Path(args.out), results)

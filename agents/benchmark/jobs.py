@@ -28,7 +28,8 @@ from agents.benchmark.suite_reference import DELAYED_FEEDBACK, V1_BASELINES
 from agents.controllers import EnvInfo, make_controller
 from agents.envs import ALGOS, DEFAULT_ENV_ID, HELD_OUT_SEED, make_env
 from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate, parse_agent
-from agents.learning.training import load_hyperparams, train
+from agents.learning.training import load_hyperparams
+from agents.teaching import train_agent
 from gear_env import _validate as v
 from gear_env import suite
 from gear_env.parallel import atomic_write_bytes
@@ -313,7 +314,7 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
         if out.exists():
             shutil.rmtree(out)  # a run killed mid-training restarts from scratch: same result
         marks = log_budgets(budget, first=min(CURVE_FIRST, budget))[:-1] if curves else []
-        res = train(agent, env_id=train_env_id, env_kwargs=dict(train_kwargs), out=out, seed=run,
+        res = train_agent(agent, env_id=train_env_id, env_kwargs=dict(train_kwargs), out=out, seed=run,
                     timesteps=budget, progress_bar=False, tensorboard=False,
                     extra_callbacks=[curve_callback(marks, out / "curve")] if marks else None)
         train_info = {"steps": int(res.num_timesteps), "dir": str(out)}

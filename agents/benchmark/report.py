@@ -15,6 +15,8 @@ import numpy as np
 
 from agents.controllers import reads_of
 from agents.envs import ALGOS
+from agents.learning.learned import describe_record, kind_of, learned_record
+from agents.learning.training import load_hyperparams
 
 if TYPE_CHECKING:
     pass
@@ -124,6 +126,39 @@ def learning_curves(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]],
     return {"aggregate": aggregate_curves(runs, reps=reps) if runs else {}, "runs": runs}
 
 
+def learned_records(agents: Sequence[str], train_splits: Sequence[tuple[str, Mapping[str, Any]]]
+                    ) -> dict[str, dict[str, Any]]:
+    """What each learned agent read in training (``agents.learning.learned``), per agent.
+
+    Derived from the shipped yml entry of every task's train split with the task's
+    ``train_kwargs`` on top (as ``run_job`` trains); where tasks differ, the privileged
+    items of all of them.
+    """
+    out = {}
+    for a in agents:
+        recs = [learned_record(a, {**dict(load_hyperparams(a, env_id).get("env_kwargs") or {}),
+                                   **dict(kwargs)}) for env_id, kwargs in train_splits]
+        items = sorted({i for r in recs if r["training_reads"] != "observation"
+                        for i in r["training_reads"]})
+        out[a] = {**recs[0], "training_reads": items or "observation"}
+    return out
+
+
+def with_learned(results: Mapping[str, Any]) -> dict[str, Any]:
+    """``results`` with its ``learned`` records (derived from its tasks if it has none)."""
+    if "learned" in results:
+        return dict(results)
+    splits = [(t["train_env_id"], t["train_kwargs"]) for t in results["tasks"]]
+    records = learned_records(list(results["budgets"]), splits)
+    out: dict[str, Any] = {}
+    for key, value in results.items():  # where aggregate_results puts it
+        out[key] = value
+        if key == "default_budgets":
+            out["learned"] = records
+    out.setdefault("learned", records)
+    return out
+
+
 def aggregate_results(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]], *, seeds: int,
                       budgets: Mapping[str, int], reps: int = 2000) -> dict[str, Any]:
     """results.json from the job records (no wall times: reproducible bit for bit).
@@ -174,6 +209,7 @@ def aggregate_results(tasks: Sequence[Task], records: Sequence[Mapping[str, Any]
         "seeds": seeds,
         "budgets": dict(budgets),
         "default_budgets": {a: default_budget(a) for a in budgets},
+        "learned": learned_records(list(budgets), [(t.train_env_id, t.train_kwargs) for t in tasks]),
         "aggregate": agg,
         "best_classical": {ref: found[1] for ref, found in best.items() if found is not None},
         "runs": {a: {"tasks": [t.name for t in tasks], "scores": s.tolist()} for a, s in scores.items()},
@@ -241,22 +277,43 @@ def _answer_lines(results: Mapping[str, Any]) -> list[str]:
              f"the test runs themselves, which favours them. The verdict compares with the "
              f"observation-only one: *learning wins* where the CI lies above ½, *loses* where "
              f"it lies below, *neither regularises* where no run of either scores above 0, "
-             f"otherwise *no clear difference*.", "",
-             "| task | agent | IQM [95 % CI] | best observation-only (mean) | P(learned > it) "
-             "| best privileged (mean) | P(learned > it) | verdict |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"otherwise *no clear difference*. Each verdict names the agent's kind, by what "
+             f"it read in training (`results.json` → `learned`): *observation-trained*, "
+             f"*privileged-trained* (naming what it read beyond the observation), *imitation* "
+             f"(naming its teacher) or *hybrid* (built on a classical controller). At "
+             f"deployment every learned agent reads only the observation.", "",
+             *_kind_lines(results),
+             "| task | agent | trained | IQM [95 % CI] | best observation-only (mean) "
+             "| P(learned > it) | best privileged (mean) | P(learned > it) | verdict |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    records = results.get("learned") or {}
     for r in rows:
         o, pv = r.get("observation"), r.get("privileged")
-        cells = [r["task"], r["agent"], _ci(r["iqm"], r["iqm_ci"])]
+        rec = records.get(r["agent"])
+        cells = [r["task"], r["agent"], describe_record(rec) if rec else "—",
+                 _ci(r["iqm"], r["iqm_ci"])]
         for ref in (o, pv):
             if ref is None:
                 cells += ["—", "—"]
                 continue
             name = "none beats no control" if ref["name"] == "no-control" else f"`{ref['name']}`"
             cells += [f"{name} ({ref['mean_score']:.2f})", _ci(ref["probability"], ref["ci"])]
-        cells.append(f"**{r['verdict']}**" if "verdict" in r else "—")
+        kind = f"{kind_of(rec)}: " if rec else ""
+        cells.append(f"**{kind}{r['verdict']}**" if "verdict" in r else "—")
         lines.append("| " + " | ".join(cells) + " |")
     return [*lines, ""]
+
+
+def _kind_lines(results: Mapping[str, Any]) -> list[str]:
+    """One line per kind of learned agent on the page: which agents, what they read."""
+    records = results.get("learned") or {}
+    by_kind: dict[str, list[str]] = {}
+    for a, rec in records.items():
+        reads = rec.get("training_reads")
+        detail = describe_record(rec) if kind_of(rec) in ("hybrid", "imitation") else (
+            "observation only" if reads == "observation" else ", ".join(reads))
+        by_kind.setdefault(kind_of(rec), []).append(f"`{a}` ({detail})")
+    return [*(f"- *{k}*: {', '.join(names)}" for k, names in by_kind.items()), ""] if by_kind else []
 
 
 def _curve_lines(out: Path, results: Mapping[str, Any]) -> list[str]:

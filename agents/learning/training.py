@@ -46,6 +46,7 @@ from agents.envs import (
     check_env_kwargs,
     parse_env_kwargs,
 )
+from agents.learning.learned import LEARNED, learned_record
 from agents.learning.rewards import INFO_KEYS
 from gear_env import _validate as v
 
@@ -65,6 +66,7 @@ _META_KEYS = (
     "save_freq",
     "vec_env_wrapper",
     "backend",
+    "rlpd",  # rlpd-ogy's demonstrations (agents.teaching.rlpd)
 )
 
 #: Implementations of the algorithms: SB3 (PyTorch, the default) and SBX (JAX, the
@@ -98,6 +100,9 @@ def check_algo_available(algo: str) -> str:
         ValueError: For an unknown algorithm, or ``ppo_lstm`` without sb3-contrib.
     """
     v.choice("algo", algo, ALGOS)
+    if ALGO_EXTRAS.get(algo) == "gear-env[imitation]" and importlib.util.find_spec("imitation") is None:
+        raise ValueError(f"`algo` {algo!r} needs the optional library imitation, which is not "
+                         f"installed: pip install --no-deps imitation datasets jsonpickle.")
     if algo == "ppo_lstm" and not sb3_contrib_available():
         raise ValueError(f"`algo` 'ppo_lstm' (RecurrentPPO) needs the optional extra "
                          f"{RECURRENT_EXTRA} (pip install sb3-contrib), which is not installed.")
@@ -142,7 +147,7 @@ def algo_class(algo: str, backend: str = "sb3"):
         ValueError: For an unknown algorithm or backend, for SBX or ``ppo_lstm`` without
             their extra installed, and for A2C or ``ppo_lstm`` on SBX (it has neither).
     """
-    v.choice("algo", algo, ALGOS)
+    algo = LEARNED[v.choice("algo", algo, ALGOS)].algo  # a method's policy: its base algorithm
     v.choice("backend", backend, BACKENDS)
     if backend == "sbx":
         if not sbx_available():
@@ -400,6 +405,7 @@ def train(
     torch_threads: int = 1,
     verbose: int = 0,
     extra_callbacks: list | None = None,
+    model_kwargs: Mapping[str, Any] | None = None,
 ) -> TrainResult:
     """Train one SB3 agent on the native vector env and save everything under ``out``.
 
@@ -424,6 +430,8 @@ def train(
             and the policy networks are small.
         verbose: SB3 verbosity.
         extra_callbacks: More SB3 callbacks, e.g. ``agents.benchmark.curves.curve_callback``.
+        model_kwargs: More constructor keywords, not written to config.yml (e.g. RLPD's
+            replay buffer of demonstrations, ``agents.teaching.rlpd``).
 
     Returns:
         A ``TrainResult``.
@@ -438,6 +446,7 @@ def train(
 
     check_env_id(env_id)
     seed = v.integer_at_least("seed", seed, 0)
+    model_kwargs_extra = model_kwargs
     raw = load_hyperparams(algo, env_id, path=hyperparams_path)
     raw.update(dict(hyperparams or {}))
     if timesteps is not None:
@@ -468,6 +477,7 @@ def train(
     model_record = _model_record(env)
     n_actions = int(np.prod(env.action_space.shape))
     model_kwargs, meta = split_hyperparams(raw, n_actions)
+    model_kwargs.update(dict(model_kwargs_extra or {}))
     # One sub-env per evaluation episode: EvalCallback runs them side by side.
     eval_env = make_vec_env(env_id, merged_env_kwargs, meta["eval_episodes"],
                             TRAIN_EVAL_SEED_OFFSET + seed, info_keys=info_keys)
@@ -589,6 +599,7 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
         "normalize": meta["normalize"] is not None,
         "train_seconds": None if train_seconds is None else round(train_seconds, 2),
         "resumed_from": str(resumed_from) if resumed_from else None,
+        "learned": learned_record(algo, env_kwargs),  # what it read in training (issue 27)
         "versions": {"stable_baselines3": stable_baselines3.__version__,
                      "torch": str(torch.__version__), **_sbx_versions(raw),
                      **_contrib_versions(algo)},
@@ -632,8 +643,8 @@ def _plain(obj: Any) -> Any:
     return obj
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``train.py``: parse the command line, train, print where everything went."""
+def main(argv: list[str] | None = None, *, train_fn=None) -> int:
+    """``train.py``: parse the command line, train (``train_fn``, default :func:`train`), report."""
     parser = argparse.ArgumentParser(
         prog="train.py",
         description="Train an SB3 agent on gear_env/HelicalGear-v0 with the hyperparameters "
@@ -669,7 +680,7 @@ def main(argv: list[str] | None = None) -> int:
         from agents.envs import make_env
 
         make_env(args.env, env_kwargs).close()
-        result = train(
+        result = (train_fn or train)(
             args.algo,
             env_id=args.env,
             env_kwargs=env_kwargs,
