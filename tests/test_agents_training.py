@@ -47,6 +47,8 @@ def test_smoke_train_every_algorithm(algo, tmp_path):
     cfg = yaml.safe_load(res.config_path.read_text())
     assert cfg["algo"] == algo and cfg["env_kwargs"] == {**SHAPING, **FAST_ENV} and cfg["n_envs"] == 2
     assert cfg["hyperparams"]["policy_kwargs"] == TINY[algo]["policy_kwargs"]
+    # What it read in training (issue 27): the yml's reward="lyapunov" is a twin of the true state.
+    assert cfg["learned"] == {"training_reads": ["twin-reward"], "teacher": None, "hybrid": False}
     from agents.evaluate import SB3Agent
 
     agent = SB3Agent(res.out)

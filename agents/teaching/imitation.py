@@ -153,6 +153,10 @@ def train_imitation(
     from imitation.algorithms import bc, dagger
     from imitation.data import rollout
     from imitation.util import logger as imit_logger
+    if not progress_bar:
+        import datasets  # imported by imitation's DAgger (its round files): quiet bars
+
+        datasets.disable_progress_bars()
     from stable_baselines3.common.utils import set_random_seed
 
     check_env_id(env_id)
