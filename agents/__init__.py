@@ -12,8 +12,9 @@ The subpackages are layers; each imports only the layers below it (``LAYERS``, c
   :mod:`agents.learning` (``train(algo, ...)``, the whole of ``train.py``; rewards; the
   zoo ymls; the registry of learned agents and what each read, ``learning.learned``):
   side by side, neither imports the other;
-- :mod:`agents.teaching`: learning from a controller (BC, DAgger, RLPD demonstrations)
-  and ``train_agent``, which trains any learned agent by name;
+- :mod:`agents.teaching` (beside ``agents.evaluate``; neither imports the other):
+  learning from a controller (BC, DAgger, RLPD demonstrations) and ``train_agent``,
+  which trains any learned agent by name;
 - :mod:`agents.evaluate`: agents by name (``parse_agent``: a controller or ``sb3:DIR``,
   ``SB3Agent``) and ``python -m agents.evaluate``;
 - :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over
@@ -33,8 +34,7 @@ LAYERS = (
     ("agents.envs",),
     ("agents.evaluation",),
     ("agents.controllers", "agents.learning"),
-    ("agents.teaching",),
-    ("agents.evaluate",),
+    ("agents.evaluate", "agents.teaching"),
     ("agents.benchmark",),
     ("agents", "agents.feasibility", "agents.suite_reference"),
 )

@@ -9,7 +9,7 @@ import pytest
 
 from agents.envs import ALGOS
 from agents.learning.learned import LEARNED, kind_of, learned_record
-from agents.learning.training import HYPERPARAMS_DIR, load_hyperparams
+from agents.learning.zoo import HYPERPARAMS_DIR, load_hyperparams
 
 ROOT = Path(__file__).resolve().parents[1]
 V1_TRAIN = ("gear_env/Fixed-train-small-v1", "gear_env/Windows-train-small-v1",

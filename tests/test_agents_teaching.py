@@ -3,7 +3,8 @@
 Each method trains with a tiny budget, saves in train.py's layout, loads through
 ``agents.evaluate.SB3Agent`` and is judged in the closed loop, reading only the
 observation. The BC / DAgger tests need the ``imitation`` library (installed with
-``pip install --no-deps imitation datasets jsonpickle``, see agents.teaching.imitation).
+``pip install 'gear-env[imitation]' && pip install --no-deps imitation``, see
+agents.teaching.imitation).
 """
 
 from __future__ import annotations

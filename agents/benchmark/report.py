@@ -16,7 +16,7 @@ import numpy as np
 from agents.controllers import reads_of
 from agents.envs import ALGOS
 from agents.learning.learned import describe_record, kind_of, learned_record
-from agents.learning.training import load_hyperparams
+from agents.learning.zoo import load_hyperparams
 
 if TYPE_CHECKING:
     pass

@@ -31,8 +31,8 @@ id): ``n_timesteps`` (env-steps of teacher or DAgger rollouts), ``n_envs``,
 Install: ``imitation`` 1.0.1 declares ``gymnasium~=0.29`` and ``stable-baselines3~=2.2.1``,
 which the project's Gymnasium 1.x / SB3 2.9 line excludes, so pip cannot install it with
 its pins; its BC and DAgger run on both lines (checked), installed as
-``pip install --no-deps imitation datasets jsonpickle`` (the modules ``bc`` and
-``dagger`` import, beyond torch, tqdm and SB3). :data:`INSTALL` is the one line a user
+``pip install 'gear-env[imitation]'`` (datasets and jsonpickle: what the modules ``bc``
+and ``dagger`` import beyond torch, tqdm and SB3), then ``pip install --no-deps imitation``. :data:`INSTALL` is the one line a user
 gets when it is missing.
 
 Resume: a run is short (minutes) and restarts from scratch (``agents.benchmark`` removes
@@ -51,14 +51,15 @@ from typing import Any
 import numpy as np
 
 from agents.envs import check_env_id, check_env_kwargs
-from agents.learning import training
+from agents.learning import training, zoo
 from agents.learning.learned import learned_agent, learned_record
 from agents.teaching.demos import make_teacher, make_teacher_venv
 from gear_env import _validate as v
 
 #: How to install the optional ``imitation`` library (its pins exclude gymnasium 1.x).
-INSTALL = ("pip install --no-deps imitation datasets jsonpickle (imitation 1.0.1 pins "
-           "gymnasium~=0.29 and stable-baselines3~=2.2.1, so it installs without its deps)")
+INSTALL = ("pip install 'gear-env[imitation]' && pip install --no-deps imitation (imitation "
+           "1.0.1 pins gymnasium~=0.29 and stable-baselines3~=2.2.1, so it installs without its "
+           "declared deps; the extra brings what its bc and dagger modules import)")
 #: Keys of a yml entry's ``imitation`` mapping, with defaults.
 DEFAULTS = {"bc_epochs": 10, "batch_size": 256, "learning_rate": 1e-3, "round_steps": 2048,
             "rampdown_rounds": 4, "frame_stack": 1, "teacher_kwargs": {}}
@@ -161,7 +162,7 @@ def train_imitation(
 
     check_env_id(env_id)
     seed = v.integer_at_least("seed", seed, 0)
-    raw = training.load_hyperparams(algo, env_id, path=hyperparams_path)
+    raw = zoo.load_hyperparams(algo, env_id, path=hyperparams_path)
     raw.update(dict(hyperparams or {}))
     if timesteps is not None:
         raw["n_timesteps"] = v.integer_at_least("timesteps", timesteps, 1)
@@ -173,7 +174,7 @@ def train_imitation(
     total = v.integer_at_least("n_timesteps", float(raw.get("n_timesteps", 0)), 1)
     n = v.integer_at_least("n_envs", raw.get("n_envs", 1), 1)
     s = imitation_settings(raw)
-    policy_kwargs = training._eval_python("policy_kwargs", raw.get("policy_kwargs")) or {}
+    policy_kwargs = zoo._eval_python("policy_kwargs", raw.get("policy_kwargs")) or {}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(v.integer_at_least("torch_threads", torch_threads, 1))

@@ -24,7 +24,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from agents.envs import check_env_id
-from agents.learning import training
+from agents.learning import training, zoo
 from agents.learning.buffers import DemoMixReplayBuffer
 from agents.learning.learned import learned_agent
 from agents.teaching.demos import collect_demos, make_teacher, make_teacher_venv
@@ -73,7 +73,7 @@ def train_rlpd(algo: str, *, env_id: str, env_kwargs: Mapping[str, Any] | None =
         raise ValueError(f"`algo` must be an RLPD agent, got {algo!r}.")
     check_env_id(env_id)
     seed = v.integer_at_least("seed", seed, 0)
-    raw = training.load_hyperparams(algo, env_id, path=hyperparams_path)
+    raw = zoo.load_hyperparams(algo, env_id, path=hyperparams_path)
     raw.update(dict(hyperparams or {}))
     s = rlpd_settings(raw)
     merged = {**dict(raw.get("env_kwargs") or {}), **dict(env_kwargs or {})}

@@ -10,10 +10,6 @@ gear_env/Fixed-train-small-v1: &gear
   n_timesteps: 8192
   policy: 'MlpPolicy'
   policy_kwargs: "dict(net_arch=[64, 64], activation_fn=nn.ReLU)"
-  imitation:
-    bc_epochs: 20
-    batch_size: 256
-    learning_rate: !!float 1e-3
 gear_env/Windows-train-small-v1: *gear
 gear_env/Sensing-train-small-v1: *gear
 gear_env/Damping-train-small-v1: *gear

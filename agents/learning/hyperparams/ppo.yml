@@ -1,6 +1,7 @@
-# PPO for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format:
+# PPO for gear_env/HelicalGear-v0, in rl-baselines3-zoo's format (only keys rl-zoo3 knows;
+# our trainer's own keys are in ppo.train.yml; tests/test_rl_zoo.py runs every shipped yml):
 #   python train.py --algo ppo --env gear_env/HelicalGear-v0 --out runs/ppo
-#   rl_zoo3 train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
+#   python -m rl_zoo3.train --algo ppo --env gear_env/HelicalGear-v0 --gym-packages gear_env \
 #       -conf agents/learning/hyperparams/ppo.yml
 # Massively parallel PPO (Rudin et al. 2021): many envs in one native vector env, short
 # rollouts, few epochs of large minibatches. n_timesteps is the suite's standard budget
@@ -28,10 +29,6 @@ gear_env/HelicalGear-v0: &gear
   max_grad_norm: 0.5
   # ReLU: torch's tanh was ~1/3 of the update's time on this CPU.
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0, activation_fn=nn.ReLU)"
-  # EvalCallback / CheckpointCallback periods in env-steps: rare enough not to slow
-  # training, often enough for agents.benchmark.curves' log-spaced checkpoints.
-  eval_freq: 100000
-  save_freq: 100000
   # Training reward: the env's, minus 4 x the local Lyapunov rate of a twin trajectory,
   # with the effort weighted 0.3 (the dispersion reward alone hardly separates regular
   # from chaotic motion at variance 0.00522). It is the env's own reward="lyapunov",

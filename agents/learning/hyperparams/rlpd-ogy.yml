@@ -19,13 +19,8 @@ gear_env/Fixed-train-small-v1: &gear
   gradient_steps: 16
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
-  eval_freq: 50000
-  save_freq: 25000
   env_kwargs:
     reward: return
-  rlpd:
-    demo_episodes: 16
-    demo_fraction: 0.5
 gear_env/Windows-train-small-v1: *gear
 gear_env/Sensing-train-small-v1: *gear
 gear_env/Damping-train-small-v1: *gear
