@@ -32,8 +32,8 @@ Install: ``imitation`` 1.0.1 declares ``gymnasium~=0.29`` and ``stable-baselines
 which the project's Gymnasium 1.x / SB3 2.9 line excludes, so pip cannot install it with
 its pins; its BC and DAgger run on both lines (checked), installed as
 ``pip install 'gear-env[imitation]'`` (datasets and jsonpickle: what the modules ``bc``
-and ``dagger`` import beyond torch, tqdm and SB3), then ``pip install --no-deps imitation``. :data:`INSTALL` is the one line a user
-gets when it is missing.
+and ``dagger`` import beyond torch, tqdm and SB3), then ``pip install --no-deps imitation``.
+:data:`INSTALL` is the one line a user gets when it is missing.
 
 Resume: a run is short (minutes) and restarts from scratch (``agents.benchmark`` removes
 a killed run's directory); the learning curve of an imitation run is its final point.
