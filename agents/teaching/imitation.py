@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import shutil
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -177,6 +178,8 @@ def train_imitation(
     policy_kwargs = zoo._eval_python("policy_kwargs", raw.get("policy_kwargs")) or {}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    # a run restarts from scratch: DAgger refuses round files of an earlier, killed run
+    shutil.rmtree(out / "dagger", ignore_errors=True)
     torch.set_num_threads(v.integer_at_least("torch_threads", torch_threads, 1))
     set_random_seed(seed)
     rng = np.random.default_rng(seed)
