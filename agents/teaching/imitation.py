@@ -150,16 +150,15 @@ def train_imitation(
         raise ValueError(f"`algo` must be an imitation agent (bc or dagger), got {algo!r}.")
     check_imitation(algo)
     import torch  # optional (the `train` extra): torch loads only when a model is trained
+    from imitation.algorithms import bc, dagger  # optional (see INSTALL): only these agents
+    from imitation.data import rollout  # optional (see INSTALL): only these agents
+    from imitation.util import logger as imit_logger  # optional (see INSTALL)
+    from stable_baselines3.common.utils import set_random_seed  # optional (the `train` extra)
 
-    # optional (the `imitation` library, see INSTALL): loads only for these agents
-    from imitation.algorithms import bc, dagger
-    from imitation.data import rollout
-    from imitation.util import logger as imit_logger
     if not progress_bar:
         import datasets  # imported by imitation's DAgger (its round files): quiet bars
 
         datasets.disable_progress_bars()
-    from stable_baselines3.common.utils import set_random_seed
 
     check_env_id(env_id)
     seed = v.integer_at_least("seed", seed, 0)
