@@ -10,7 +10,11 @@ The subpackages are layers; each imports only the layers below it (``LAYERS``, c
 - :mod:`agents.controllers` (the classical controllers, each with a ``reads``
   attribute; the observation-only ones that tune call the judge) and
   :mod:`agents.learning` (``train(algo, ...)``, the whole of ``train.py``; rewards; the
-  zoo ymls): side by side, neither imports the other;
+  zoo ymls; the registry of learned agents and what each read, ``learning.learned``):
+  side by side, neither imports the other;
+- :mod:`agents.teaching` (beside ``agents.evaluate``; neither imports the other):
+  learning from a controller (BC, DAgger, RLPD demonstrations) and ``train_agent``,
+  which trains any learned agent by name;
 - :mod:`agents.evaluate`: agents by name (``parse_agent``: a controller or ``sb3:DIR``,
   ``SB3Agent``) and ``python -m agents.evaluate``;
 - :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over
@@ -31,7 +35,7 @@ LAYERS = (
     ("agents.envs",),
     ("agents.evaluation",),
     ("agents.controllers", "agents.learning"),
-    ("agents.evaluate",),
+    ("agents.evaluate", "agents.teaching"),
     ("agents.benchmark",),
     ("agents", "agents.feasibility", "agents.feasibility_twostage", "agents.suite_reference"),
 )

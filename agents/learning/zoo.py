@@ -39,12 +39,14 @@ _META_KEYS = (
     "save_freq",
     "vec_env_wrapper",
     "backend",
+    "imitation",  # bc-ogy, dagger-ogy, dagger-lqr (agents.teaching.imitation)
+    "rlpd",  # rlpd-ogy's demonstrations (agents.teaching.rlpd)
 )
 
 
 #: The keys of our trainer that rl-zoo3 does not know (its ExperimentManager hands every
 #: unknown key to the algorithm's constructor): they live in ``<algo>.train.yml``.
-TRAIN_KEYS = ("backend", "eval_freq", "eval_episodes", "save_freq")
+TRAIN_KEYS = ("backend", "eval_freq", "eval_episodes", "save_freq", "imitation", "rlpd")
 
 
 def _entry(file: Path, env_id: str) -> dict[str, Any] | None:
