@@ -16,13 +16,20 @@ from typing import Any
 import gymnasium as gym
 
 DEFAULT_ENV_ID = "gear_env/HelicalGear-v0"
-ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm")
+#: Named training methods of issue 27 (residual, privileged critic or resets, from-scratch
+#: observation-only settings), each an SB3 algorithm with its own yml
+#: (``agents/learning/hyperparams/<name>.yml``): the name and its SB3 algorithm. The module
+#: of each (``agents.hybrid.residual``, ``agents.learning.asymmetric``,
+#: ``agents.learning.curriculum``; the ``-obs`` entries are ymls only) holds its ``READS``.
+RL_METHODS = {"ogy-delay+ppo": "ppo", "ppo-asym": "ppo", "ppo-orbit": "ppo",
+              "ppo-obs": "ppo", "sac-obs": "sac", "td3-obs": "td3"}
+ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm", *RL_METHODS)
 #: Algorithms that need an optional extra, and the extra: ``ppo_lstm`` is sb3-contrib's
 #: RecurrentPPO (an LSTM policy, for the partially observed tasks). The names are accepted
 #: everywhere; the benchmark's default agents are ``CORE_ALGOS``, which ``gear-env[train]``
 #: trains alone.
 ALGO_EXTRAS = {"ppo_lstm": "gear-env[recurrent]"}
-CORE_ALGOS = tuple(a for a in ALGOS if a not in ALGO_EXTRAS)
+CORE_ALGOS = tuple(a for a in ALGOS if a not in ALGO_EXTRAS and a not in RL_METHODS)
 #: Algorithms whose policy carries a memory (an LSTM state) from step to step.
 RECURRENT_ALGOS = ("ppo_lstm",)
 

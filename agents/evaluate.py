@@ -48,7 +48,7 @@ from agents.envs import (
 )
 from agents.evaluation.judge import Episode
 from agents.evaluation.scores import JSON_KEYS, EvaluationResult, evaluate
-from agents.learning.training import algo_class
+from agents.learning.training import algo_class, wrapper_specs
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env import suite
@@ -125,6 +125,14 @@ class SB3Agent:
         self.path = zip_path
         self.name = f"sb3:{algo}"
         self.recurrent = algo in RECURRENT_ALGOS
+        # A training wrapper that changes what the policy reads or does (a residual on a
+        # base controller, a privileged critic's input) says how the saved policy acts on
+        # the env's observation: its `deployment`, rebuilt here from config.yml.
+        self.deployment = None
+        for cls, kwargs in wrapper_specs((self.config.get("hyperparams") or {})
+                                         .get("vec_env_wrapper")):
+            if hasattr(cls, "deployment"):
+                self.deployment = cls.deployment(self, **kwargs)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -135,6 +143,14 @@ class SB3Agent:
         """
         self.lstm_state = None  # the LSTM state carried by predict(obs), None = zeros
         self.episode_start = True
+        if getattr(self, "deployment", None) is not None:
+            self.deployment.reset()
+
+    def normalize(self, obs):
+        """The observation as the policy saw it in training (VecNormalize's statistics)."""
+        if self.obs_norm is not None and self.obs_norm.norm_obs:
+            return self.obs_norm.normalize_obs(obs)
+        return obs
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """SB3's protocol, on raw env observations; a recurrent policy's state carried.
@@ -142,9 +158,9 @@ class SB3Agent:
         Returns:
             ``(action, state)``: the next LSTM state for a recurrent policy, else None.
         """
-        obs = np.asarray(observation, dtype=np.float32)
-        if self.obs_norm is not None and self.obs_norm.norm_obs:
-            obs = self.obs_norm.normalize_obs(obs)
+        if self.deployment is not None:
+            return self.deployment.predict(observation, deterministic=deterministic)
+        obs = self.normalize(np.asarray(observation, dtype=np.float32))
         if not self.recurrent or state is not None or episode_start is not None:
             return self.model.predict(obs, state=state, episode_start=episode_start,
                                       deterministic=deterministic)
@@ -162,13 +178,20 @@ class SB3Agent:
         shallow copy sharing the network, with its own LSTM state (a copy of this one's
         now), so that the twin's steps do not advance the main episode's memory.
         """
+        if self.deployment is not None:  # e.g. a residual's base controller: its own copy
+            twin = copy.copy(self)
+            twin.deployment = self.deployment.for_twin(twin)
+            return twin
         if not self.recurrent:
             return self
         return copy.copy(self)  # predict rebinds .lstm_state, never writes into it
 
     def describe(self) -> dict[str, Any]:
         """Settings for the results page."""
-        return {"name": self.name, "path": str(self.path)}
+        out = {"name": self.name, "path": str(self.path)}
+        if self.deployment is not None:
+            out.update(self.deployment.describe())
+        return out
 
 
 def parse_agent(spec: str, env, **options):

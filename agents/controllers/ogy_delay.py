@@ -365,6 +365,9 @@ class OGYDelay(Controller):
             placement on every identified direction) or "ogy" (the stable-manifold kick);
             both saturated at the band.
         weight: Law "lqr": the action weight.
+        design: A :class:`DelayOGYDesign` made before (e.g. the one a residual agent was
+            trained on top of, ``agents.hybrid.residual``): used as it is, without the
+            learning phase; None (default) identifies it.
     """
 
     name = "ogy-delay"
@@ -375,7 +378,8 @@ class OGYDelay(Controller):
                  seed: int = TUNE_SEED, embedding: int = 4, action_lags: int = 4,
                  periods=PERIODS, tolerance: float = 0.02, min_returns: int = 20,
                  neighbours: int = 300,
-                 radius: float = 0.1, law: str = "lqr", weight: float = 1.0):
+                 radius: float = 0.1, law: str = "lqr", weight: float = 1.0,
+                 design: DelayOGYDesign | None = None):
         super().__init__(info)
         if info.periods_per_step != 1:
             raise ValueError(f"`periods_per_step` must be 1 for agent 'ogy-delay' (one kick per "
@@ -402,7 +406,10 @@ class OGYDelay(Controller):
         self.weight = v.positive("weight", weight)
         self.kind, self.index = _channel(info)
         self.no_orbit: str | None = None
-        self.design = self._design()
+        if design is not None and not isinstance(design, DelayOGYDesign):
+            raise ValueError(f"`design` must be a DelayOGYDesign or None, got "
+                             f"{type(design).__name__}.")
+        self.design = design if design is not None else self._design()
         self.reset()
 
     def _design(self) -> DelayOGYDesign | None:

@@ -41,6 +41,7 @@ from agents.envs import (
     ALGO_EXTRAS,
     ALGOS,
     DEFAULT_ENV_ID,
+    RL_METHODS,
     TRAIN_EVAL_SEED_OFFSET,
     check_env_id,
     check_env_kwargs,
@@ -144,6 +145,7 @@ def algo_class(algo: str, backend: str = "sb3"):
     """
     v.choice("algo", algo, ALGOS)
     v.choice("backend", backend, BACKENDS)
+    algo = RL_METHODS.get(algo, algo)  # a named method trains with its SB3 algorithm
     if backend == "sbx":
         if not sbx_available():
             raise ValueError(f"`backend` 'sbx' needs the optional extra {SBX_EXTRA} "
@@ -256,7 +258,7 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         "eval_episodes": v.integer_at_least("eval_episodes", raw.get("eval_episodes", 5), 1),
         "save_freq": v.integer_at_least("save_freq", raw.get("save_freq", 50_000), 1),
     }
-    meta["vec_env_wrapper"] = _wrapper_specs(raw.get("vec_env_wrapper"))
+    meta["vec_env_wrapper"] = wrapper_specs(raw.get("vec_env_wrapper"))
     norm = raw.get("normalize", False)
     if isinstance(norm, str):
         norm = _eval_python("normalize", norm)
@@ -289,7 +291,7 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
     return kwargs, meta
 
 
-def _wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
+def wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
     """The zoo's ``vec_env_wrapper``: a class path, or a list of paths / {path: kwargs}."""
     if spec is None:
         return []
@@ -309,6 +311,17 @@ def _wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
             ) from None
         out.append((cls, dict(kwargs or {})))
     return out
+
+
+def _policy(name: str):
+    """An SB3 policy alias ("MlpPolicy") as it is, or a ``module.Class`` path imported."""
+    module, _, cls = str(name).rpartition(".")
+    if not module:
+        return name
+    try:
+        return getattr(importlib.import_module(module), cls)
+    except (ImportError, AttributeError):
+        raise ValueError(f"`policy` must be an SB3 alias or an importable class, got {name!r}.") from None
 
 
 def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: int,
@@ -498,7 +511,7 @@ def train(
         if hasattr(model, "load_replay_buffer") and rb.is_file():
             model.load_replay_buffer(str(rb))
     else:
-        model = cls(meta["policy"], env, seed=seed, device="cpu", verbose=verbose,
+        model = cls(_policy(meta["policy"]), env, seed=seed, device="cpu", verbose=verbose,
                     tensorboard_log=str(tb_dir) if tensorboard else None, **model_kwargs)
 
     eval_cb = EvalCallback(
