@@ -11,6 +11,8 @@ The subpackages are layers; each imports only the layers below it (``LAYERS``, c
   attribute; the observation-only ones that tune call the judge) and
   :mod:`agents.learning` (``train(algo, ...)``, the whole of ``train.py``; rewards; the
   zoo ymls): side by side, neither imports the other;
+- :mod:`agents.hybrid`: learned agents on top of a classical controller (the residual
+  ``ogy-delay+ppo``), which need both of the layer below;
 - :mod:`agents.evaluate`: agents by name (``parse_agent``: a controller or ``sb3:DIR``,
   ``SB3Agent``) and ``python -m agents.evaluate``;
 - :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over
@@ -30,6 +32,7 @@ LAYERS = (
     ("agents.envs",),
     ("agents.evaluation",),
     ("agents.controllers", "agents.learning"),
+    ("agents.hybrid",),
     ("agents.evaluate",),
     ("agents.benchmark",),
     ("agents", "agents.feasibility", "agents.suite_reference"),
