@@ -1,0 +1,56 @@
+"""ppo-obs, sac-obs, td3-obs: SB3 from scratch on the env's observation-only reward."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.envs import RL_METHODS, make_env  # noqa: E402
+from agents.evaluate import SB3Agent  # noqa: E402
+from agents.evaluation.judge import run_episode  # noqa: E402
+from agents.learning import from_scratch  # noqa: E402
+from agents.learning.training import load_hyperparams, train  # noqa: E402
+
+ENV = "gear_env/HelicalGear-v0"
+CHEAP = {"omega0": 1.2, "max_detuning": 0.01, "variance": 5.22e-5, "steps_per_period": 32,
+         "warmup_periods": 20}
+TINY = {
+    "ppo-obs": {"n_steps": 16, "batch_size": 64, "policy_kwargs": "dict(net_arch=[8])"},
+    "sac-obs": {"learning_starts": 64, "batch_size": 32, "gradient_steps": 1, "buffer_size": 1000,
+                "policy_kwargs": "dict(net_arch=[8])"},
+    "td3-obs": {"learning_starts": 64, "batch_size": 32, "gradient_steps": 1, "buffer_size": 1000,
+                "policy_kwargs": "dict(net_arch=[8])"},
+}
+
+
+def test_entries_train_on_the_observation_only():
+    assert from_scratch.READS == {"training_reads": "observation", "teacher": None,
+                                  "hybrid": False}
+    for name, algo in from_scratch.NAMES.items():
+        assert RL_METHODS[name] == algo
+        for split in ("Fixed", "Windows", "Sensing", "Damping"):
+            entry = load_hyperparams(name, f"gear_env/{split}-train-small-v1")
+            from_scratch.check_observation_only(name, entry)
+            assert entry["env_kwargs"]["reward"] == "return"
+    # today's published entries read the twin of the true state: not from scratch
+    with pytest.raises(ValueError, match="`reward` of 'ppo' must be one of return, dispersion"):
+        from_scratch.check_observation_only("ppo", load_hyperparams("ppo", ENV))
+    with pytest.raises(ValueError, match="`vec_env_wrapper` of 'x' must be empty"):
+        from_scratch.check_observation_only("x", {"vec_env_wrapper": "a.B"})
+
+
+@pytest.mark.parametrize("name", sorted(from_scratch.NAMES))
+def test_entry_trains_saves_loads_and_reads_the_observation(tmp_path, name):
+    res = train(name, env_id=ENV, env_kwargs=CHEAP, out=tmp_path / name, timesteps=256, n_envs=4,
+                seed=0, hyperparams=TINY[name], progress_bar=False, tensorboard=False,
+                eval_freq=10**9, save_freq=10**9)
+    assert res.num_timesteps >= 256
+    agent = SB3Agent(res.out)
+    assert agent.deployment is None and agent.config["algo"] == name
+    assert agent.config["env_kwargs"]["reward"] == "return"
+    env = make_env(ENV, {**CHEAP, "reward": "return"})
+    obs, _ = env.reset(seed=1_000_000)
+    assert agent.model.observation_space.shape == obs.shape  # the observation, nothing else
+    a, _ = agent.predict(obs)
+    assert a.shape == (1,) and np.all(np.abs(a) <= 1.0)
+    assert run_episode(agent, env, seed=1_000_000).length == 256
