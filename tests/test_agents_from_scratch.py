@@ -54,3 +54,16 @@ def test_entry_trains_saves_loads_and_reads_the_observation(tmp_path, name):
     a, _ = agent.predict(obs)
     assert a.shape == (1,) and np.all(np.abs(a) <= 1.0)
     assert run_episode(agent, env, seed=1_000_000).length == 256
+
+
+def test_benchmark_runs_the_named_methods_as_learned_agents(tmp_path):
+    from agents.benchmark.jobs import default_budget, job_specs, parse_budget, suite_tasks
+
+    names = sorted(RL_METHODS)
+    budgets = parse_budget(",".join(f"{n}=1000" for n in names))
+    specs = job_specs(suite_tasks()[:1], names, 1, budgets, tmp_path)
+    learned = {s["agent"]: s for s in specs if s["kind"] == "learned"}
+    assert sorted(learned) == names
+    assert all(s["budget"] == 1000 and s["train_env_id"] == "gear_env/Fixed-train-small-v1"
+               for s in learned.values())
+    assert default_budget("ogy-delay+ppo") == 1_000_000 and default_budget("sac-obs") == 200_000
