@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from agents.controllers import CONTROLLER_NAMES, PRIVILEGED_NAMES, EnvInfo, make_controller
 from agents.envs import (
@@ -48,7 +49,8 @@ from agents.envs import (
 )
 from agents.evaluation.judge import Episode
 from agents.evaluation.scores import JSON_KEYS, EvaluationResult, evaluate
-from agents.learning.training import algo_class, wrapper_specs
+from agents.learning.training import algo_class
+from agents.learning.zoo import wrapper_specs
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env import suite
@@ -92,8 +94,6 @@ class SB3Agent:
     torch_policy = True
 
     def __init__(self, path: str | os.PathLike):
-        import yaml  # PyYAML comes with the `train` extra (SB3 runs), not with the env
-
         p = Path(path)
         zip_path = p if p.suffix == ".zip" else p / "model.zip"
         if not zip_path.is_file():

@@ -25,8 +25,6 @@ gear_env/HelicalGear-v0:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0, activation_fn=nn.ReLU)"
-  eval_freq: 100000
-  save_freq: 100000
   env_kwargs:
     reward: return
   vec_env_wrapper:
@@ -49,8 +47,6 @@ gear_env/Fixed-train-small-v1:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0, activation_fn=nn.ReLU)"
-  eval_freq: 100000
-  save_freq: 100000
   env_kwargs:
     reward: return
   vec_env_wrapper:
@@ -73,8 +69,6 @@ gear_env/Windows-train-small-v1:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0, activation_fn=nn.ReLU)"
-  eval_freq: 100000
-  save_freq: 100000
   env_kwargs:
     reward: return
   vec_env_wrapper:
@@ -97,8 +91,6 @@ gear_env/Sensing-train-small-v1:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0, activation_fn=nn.ReLU)"
-  eval_freq: 100000
-  save_freq: 100000
   env_kwargs:
     reward: return
   vec_env_wrapper:
@@ -121,8 +113,6 @@ gear_env/Damping-train-small-v1:
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0, activation_fn=nn.ReLU)"
-  eval_freq: 100000
-  save_freq: 100000
   env_kwargs:
     reward: return
   vec_env_wrapper:

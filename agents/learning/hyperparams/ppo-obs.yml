@@ -23,8 +23,6 @@ gear_env/HelicalGear-v0: &gear
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-3.0, activation_fn=nn.ReLU)"
-  eval_freq: 100000
-  save_freq: 100000
   env_kwargs:
     reward: return
 

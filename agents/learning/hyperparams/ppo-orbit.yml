@@ -23,8 +23,6 @@ gear_env/HelicalGear-v0: &gear
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0, activation_fn=nn.ReLU)"
-  eval_freq: 100000
-  save_freq: 100000
   vec_env_wrapper: agents.learning.curriculum.OrbitStartVecEnv
   env_kwargs:
     reward: return

@@ -1,7 +1,7 @@
 # RecurrentPPO (sb3-contrib, the extra gear-env[recurrent]) for gear_env/HelicalGear-v0,
 # in rl-baselines3-zoo's format (its name there is ppo_lstm too):
 #   python train.py --algo ppo_lstm --env gear_env/Sensing-train-small-v1 --out runs/lstm
-#   rl_zoo3 train --algo ppo_lstm --env gear_env/Sensing-train-small-v1 --gym-packages \
+#   python -m rl_zoo3.train --algo ppo_lstm --env gear_env/Sensing-train-small-v1 --gym-packages \
 #       gear_env -conf agents/learning/hyperparams/ppo_lstm.yml
 # An LSTM policy (and critic) for the partially observed tasks: under Sensing the agent
 # sees a window of noisy x13 readings through a rate-limited actuator, under Plant the
@@ -35,8 +35,6 @@ gear_env/HelicalGear-v0: &gear
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(lstm_hidden_size=64, net_arch=[64], log_std_init=-1.0, activation_fn=nn.ReLU, ortho_init=False)"
-  eval_freq: 100000
-  save_freq: 100000
   # Training reward: the env's own reward="lyapunov" with ppo.yml's weights (see there).
   env_kwargs:
     reward: lyapunov

@@ -20,8 +20,6 @@ gear_env/HelicalGear-v0: &gear
   gradient_steps: 16
   ent_coef: 0.005
   policy_kwargs: "dict(net_arch=[64, 64])"
-  eval_freq: 50000
-  save_freq: 25000
   env_kwargs:
     reward: return
 

@@ -20,8 +20,6 @@ gear_env/HelicalGear-v0: &gear
   noise_type: 'normal'
   noise_std: 0.05
   policy_kwargs: "dict(net_arch=[64, 64])"
-  eval_freq: 50000
-  save_freq: 25000
   env_kwargs:
     reward: return
 
