@@ -34,6 +34,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
@@ -93,8 +94,6 @@ class ResidualActorCriticPolicy(ActorCriticPolicy):
 
     def _build(self, lr_schedule) -> None:
         super()._build(lr_schedule)
-        import torch  # torch comes with SB3 (this module imports SB3)
-
         with torch.no_grad():
             self.action_net.weight.zero_()
             self.action_net.bias.zero_()
