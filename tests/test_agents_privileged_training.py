@@ -110,6 +110,9 @@ def test_curriculum_starts_near_the_orbit_and_moves_out():
     for _ in range(4):
         venv.record(False)  # failures never move it out (nor past the last rung)
     assert venv.radius == 0.1
+    # success is the last state within success_radius of the orbit
+    assert venv.distance(orbit[2]) == 0.0 and venv.success_radius == 0.1
+    assert venv.distance(orbit[2] + 0.2 / np.sqrt(14)) == pytest.approx(0.2)
 
 
 def test_curriculum_refuses_a_bad_ladder():

@@ -20,8 +20,11 @@ own resets, reading the observation only. The starts read the simulator's state
   recomputed from it (``gear_env.envs.state.reobserve``).
 - **Outward.** r climbs the ladder ``radii`` (default 0.01 · 2^k, k = 0..7: 0.01 to
   1.28) one rung each time ``advance`` (0.5) of the last ``window`` (32) episodes started
-  at the current rung end periodic (``info["period"] > 0`` at the last step:
-  ``best_period`` within tolerance 0.1 where D ≤ 0.1). A share ``env_resets`` (0.25) of the
+  at the current rung end on the orbit: the episode's last 14-state within
+  ``success_radius`` (0.1) of an orbit point (privileged too, as the starts). The
+  observation's own periodicity tests do not separate here: at v1's noise 32 of 32
+  uncontrolled Fixed-train episodes end with ``info["period"] > 0`` and a dispersion of
+  0.016-0.056, the range of episodes that ogy-delay holds (0.020-0.033). A share ``env_resets`` (0.25) of the
   episodes keeps the env's own start throughout, so the task itself is never unseen.
   This is Florensa et al.'s idea (start where the goal is reached, move the starts out as
   the policy masters them) with a radius ladder instead of their Brownian expansion of
@@ -68,12 +71,14 @@ class OrbitStartVecEnv(VecEnvWrapper):
         window: Episodes at a rung that decide whether to move out.
         advance: Success rate over ``window`` that moves the starts one rung out.
         env_resets: Share of episodes that keep the env's own start.
+        success_radius: An episode succeeds when its last state is this close to the orbit.
         seed: Seeds the curriculum's own draws (phase, direction, radius, which episodes
             keep the env's start).
     """
 
     def __init__(self, venv, *, period: int = 4, radii=RADII, window: int = 32,
-                 advance: float = 0.5, env_resets: float = 0.25, seed: int = 0):
+                 advance: float = 0.5, env_resets: float = 0.25, success_radius: float = 0.1,
+                 seed: int = 0):
         super().__init__(venv)
         self.native = getattr(venv, "venv", None)
         if not hasattr(self.native, "set_state"):
@@ -85,11 +90,12 @@ class OrbitStartVecEnv(VecEnvWrapper):
         self.window = v.integer_at_least("window", window, 1)
         self.advance = v.in_range("advance", advance, 0.0, 1.0)
         self.env_resets = v.in_range("env_resets", env_resets, 0.0, 1.0)
+        self.success_radius = v.positive("success_radius", success_radius)
         self.rng = np.random.default_rng(v.integer_at_least("seed", seed, 0))
         self.orbit = target_orbit(self.native.config, period=period)
         keys = getattr(venv, "info_keys", ())
-        if keys is not None and "period" not in keys:
-            venv.info_keys = (*keys, "period")
+        if keys is not None and "state" not in keys:
+            venv.info_keys = (*keys, "state")  # a finished episode's last state, for success
         self.level = 0
         self.results: deque[bool] = deque(maxlen=self.window)
         self.start_level = np.full(self.num_envs, -1)  # the rung of each episode, -1: env's own
@@ -107,6 +113,10 @@ class OrbitStartVecEnv(VecEnvWrapper):
                 and np.mean(self.results) >= self.advance):
             self.level += 1
             self.results.clear()
+
+    def distance(self, x: np.ndarray) -> float:
+        """The distance of a 14-state to the nearest point of the orbit."""
+        return float(np.min(np.linalg.norm(self.orbit.points - np.asarray(x)[None, :], axis=1)))
 
     def _place(self, idx: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Move the episodes ``idx`` (just reset) to starts near the orbit; their new obs."""
@@ -150,7 +160,7 @@ class OrbitStartVecEnv(VecEnvWrapper):
         idx = np.flatnonzero(dones)
         for i in idx:
             if self.start_level[i] == self.level:
-                self.record(int(infos[i].get("period", 0)) > 0)
+                self.record(self.distance(infos[i]["state"]) <= self.success_radius)
         if idx.size:
             obs = self._place(idx, obs)
         return obs, rewards, dones, infos

@@ -3,8 +3,8 @@
 #   python train.py --algo ppo-orbit --env gear_env/Fixed-train-small-v1 --out runs/orbit
 # Training episodes start within r of the period-4 orbit (set_state after the env's own
 # reset; r from 0.01 to 1.28 half backlashes, one rung out when half of the last 32
-# episodes at a rung end periodic; a quarter keep the env's start). Deployed, it runs from
-# the env's own resets and reads the observation only.
+# episodes at a rung end within 0.1 of the orbit; a quarter keep the env's start).
+# Deployed, it runs from the env's own resets and reads the observation only.
 # Record: {"training_reads": ["orbit-resets"], "teacher": null, "hybrid": false}.
 # Reward: the env's observation-only reward="return", so the starts are the only
 # privilege. PPO's settings are ppo-obs.yml's (gamma 0.99, log_std_init -2 here).
