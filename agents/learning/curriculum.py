@@ -26,6 +26,12 @@ own resets, reading the observation only. The starts read the simulator's state
   uncontrolled Fixed-train episodes end with ``info["period"] > 0`` and a dispersion of
   0.016-0.056, the range of episodes that ogy-delay holds (0.020-0.033). A share ``env_resets`` (0.25) of the
   episodes keeps the env's own start throughout, so the task itself is never unseen.
+  **Known limit, measured at v1:** on Fixed-train-small-v1 the uncontrolled attractor
+  lies close to this orbit in the 14-state's Euclidean norm: the env's own starts are a
+  median 0.037 from it, and 31 of 32 uncontrolled episodes end within 0.1 (median 0.043).
+  So the default ladder starts at the attractor's own scale and the default success test
+  passes on chaos there (a 100k-step run moved one rung out on the first episodes); a
+  ladder and a success radius well below 0.04 are needed, not yet measured.
   This is Florensa et al.'s idea (start where the goal is reached, move the starts out as
   the policy masters them) with a radius ladder instead of their Brownian expansion of
   "good" starts.
