@@ -15,6 +15,8 @@ The subpackages are layers; each imports only the layers below it (``LAYERS``, c
 - :mod:`agents.teaching` (beside ``agents.evaluate``; neither imports the other):
   learning from a controller (BC, DAgger, RLPD demonstrations) and ``train_agent``,
   which trains any learned agent by name;
+- :mod:`agents.hybrid`: learned agents on top of a classical controller (the residual
+  ``ogy-delay+ppo``), which need both of the layer below;
 - :mod:`agents.evaluate`: agents by name (``parse_agent``: a controller or ``sb3:DIR``,
   ``SB3Agent``) and ``python -m agents.evaluate``;
 - :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over
@@ -35,6 +37,7 @@ LAYERS = (
     ("agents.envs",),
     ("agents.evaluation",),
     ("agents.controllers", "agents.learning"),
+    ("agents.hybrid",),
     ("agents.evaluate", "agents.teaching"),
     ("agents.benchmark",),
     ("agents", "agents.feasibility", "agents.feasibility_twostage", "agents.suite_reference"),

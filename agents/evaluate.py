@@ -50,6 +50,7 @@ from agents.envs import (
 from agents.evaluation.judge import Episode
 from agents.evaluation.scores import JSON_KEYS, EvaluationResult, evaluate
 from agents.learning.training import algo_class
+from agents.learning.zoo import wrapper_specs
 from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env import suite
@@ -128,6 +129,14 @@ class SB3Agent:
         # observations, stacked as SB3's VecFrameStack did in training (zeros before the
         # episode's first observation, oldest first).
         self.frame_stack = int(self.config.get("frame_stack") or 1)
+        # A training wrapper that changes what the policy reads or does (a residual on a
+        # base controller, a privileged critic's input) says how the saved policy acts on
+        # the env's observation: its `deployment`, rebuilt here from config.yml.
+        self.deployment = None
+        for cls, kwargs in wrapper_specs((self.config.get("hyperparams") or {})
+                                         .get("vec_env_wrapper")):
+            if hasattr(cls, "deployment"):
+                self.deployment = cls.deployment(self, **kwargs)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
@@ -139,6 +148,14 @@ class SB3Agent:
         self.lstm_state = None  # the LSTM state carried by predict(obs), None = zeros
         self.episode_start = True
         self.frames = None  # the stacked observations of frame_stack > 1, None = zeros
+        if getattr(self, "deployment", None) is not None:
+            self.deployment.reset()
+
+    def normalize(self, obs):
+        """The observation as the policy saw it in training (VecNormalize's statistics)."""
+        if self.obs_norm is not None and self.obs_norm.norm_obs:
+            return self.obs_norm.normalize_obs(obs)
+        return obs
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """SB3's protocol, on raw env observations; a recurrent policy's state carried.
@@ -146,6 +163,8 @@ class SB3Agent:
         Returns:
             ``(action, state)``: the next LSTM state for a recurrent policy, else None.
         """
+        if self.deployment is not None:
+            return self.deployment.predict(observation, deterministic=deterministic)
         obs = np.asarray(observation, dtype=np.float32)
         if self.frame_stack > 1:
             if self.frames is None or self.frames.shape[:-1] != obs.shape[:-1]:
@@ -154,8 +173,7 @@ class SB3Agent:
             # rebinds, never writes in place: a twin's shallow copy keeps its own frames
             self.frames = np.concatenate([self.frames[..., obs.shape[-1]:], obs], axis=-1)
             obs = self.frames
-        if self.obs_norm is not None and self.obs_norm.norm_obs:
-            obs = self.obs_norm.normalize_obs(obs)
+        obs = self.normalize(obs)
         if not self.recurrent or state is not None or episode_start is not None:
             return self.model.predict(obs, state=state, episode_start=episode_start,
                                       deterministic=deterministic)
@@ -173,13 +191,20 @@ class SB3Agent:
         shallow copy sharing the network, with its own LSTM state (a copy of this one's
         now), so that the twin's steps do not advance the main episode's memory.
         """
+        if self.deployment is not None:  # e.g. a residual's base controller: its own copy
+            twin = copy.copy(self)
+            twin.deployment = self.deployment.for_twin(twin)
+            return twin
         if not self.recurrent and self.frame_stack == 1:
             return self
         return copy.copy(self)  # predict rebinds .lstm_state and .frames, never writes into them
 
     def describe(self) -> dict[str, Any]:
         """Settings for the results page."""
-        return {"name": self.name, "path": str(self.path)}
+        out = {"name": self.name, "path": str(self.path)}
+        if self.deployment is not None:
+            out.update(self.deployment.describe())
+        return out
 
 
 def parse_agent(spec: str, env, **options):

@@ -20,7 +20,10 @@ EXPECTED = {
     "a2c": ["twin-reward"], "ppo_lstm": ["twin-reward"],
     "bc-ogy": "observation", "dagger-ogy": "observation", "rlpd-ogy": "observation",
     "dagger-lqr": ["lqr-teacher"],
+    "ogy-delay+ppo": "observation", "ppo-asym": ["state-critic"], "ppo-orbit": ["orbit-resets"],
+    "ppo-obs": "observation", "sac-obs": "observation", "td3-obs": "observation",
 }
+HYBRID = {"ogy-delay+ppo": "ogy-delay"}
 TEACHERS = {"bc-ogy": "ogy-delay", "dagger-ogy": "ogy-delay", "rlpd-ogy": "ogy-delay",
             "dagger-lqr": "lqr"}
 
@@ -37,10 +40,22 @@ def test_record_of_each_shipped_yml_is_derived_from_its_reward_and_teacher(name)
         env_kwargs = load_hyperparams(name, env_id).get("env_kwargs") or {}
         rec = learned_record(name, env_kwargs)
         assert rec == {"training_reads": EXPECTED[name], "teacher": TEACHERS.get(name),
-                       "hybrid": False}, (name, env_id)
+                       "hybrid": HYBRID.get(name, False)}, (name, env_id)
         # derived, not declared: the reward decides for the agents that read it
         if LEARNED[name].uses_reward:
             assert ("twin-reward" in rec["training_reads"]) == (env_kwargs.get("reward") == "lyapunov")
+
+
+def test_the_rl_methods_modules_state_the_record_the_registry_derives():
+    from agents.hybrid import residual
+    from agents.learning import asymmetric, curriculum, from_scratch
+
+    modules = {"ogy-delay+ppo": residual, "ppo-asym": asymmetric, "ppo-orbit": curriculum,
+               "ppo-obs": from_scratch, "sac-obs": from_scratch, "td3-obs": from_scratch}
+    for name, module in modules.items():
+        for env_id in V1_TRAIN:
+            env_kwargs = load_hyperparams(name, env_id).get("env_kwargs") or {}
+            assert module.READS == learned_record(name, env_kwargs), (name, env_id)
 
 
 def test_the_reward_decides_the_record_of_a_reward_reading_agent():

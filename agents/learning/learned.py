@@ -90,6 +90,15 @@ LEARNED: dict[str, LearnedAgent] = {
     # student with a frame history.
     "dagger-lqr": LearnedAgent("dagger-lqr", "ppo", method="dagger", teacher="lqr",
                                teacher_reads_privileged=True, uses_reward=False),
+    # The RL methods of agents.envs.RL_METHODS (their modules' READS say the same; the
+    # test of the registry checks it): a residual on ogy-delay, a privileged critic, starts
+    # near the orbit, and from-scratch settings.
+    "ogy-delay+ppo": LearnedAgent("ogy-delay+ppo", "ppo", hybrid="ogy-delay"),
+    "ppo-asym": LearnedAgent("ppo-asym", "ppo", extra_reads=("state-critic",)),
+    "ppo-orbit": LearnedAgent("ppo-orbit", "ppo", extra_reads=("orbit-resets",)),
+    "ppo-obs": LearnedAgent("ppo-obs", "ppo"),
+    "sac-obs": LearnedAgent("sac-obs", "sac"),
+    "td3-obs": LearnedAgent("td3-obs", "td3"),
 }
 assert set(LEARNED) <= set(ALGOS), "every learned agent is a name agents.envs.ALGOS accepts"
 

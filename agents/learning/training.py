@@ -44,6 +44,7 @@ from agents.envs import (
     ALGO_EXTRAS,
     ALGOS,
     DEFAULT_ENV_ID,
+    RL_METHODS,
     TRAIN_EVAL_SEED_OFFSET,
     check_env_id,
     check_env_kwargs,
@@ -135,6 +136,7 @@ def algo_class(algo: str, backend: str = "sb3"):
     """
     algo = LEARNED[v.choice("algo", algo, ALGOS)].algo  # a method's policy: its base algorithm
     v.choice("backend", backend, BACKENDS)
+    algo = RL_METHODS.get(algo, algo)  # a named method trains with its SB3 algorithm
     if backend == "sbx":
         if not sbx_available():
             raise ValueError(f"`backend` 'sbx' needs the optional extra {SBX_EXTRA} "
@@ -168,6 +170,17 @@ def resolve_backend(requested: Any) -> str:
                       f"SB3 (PyTorch) instead.", stacklevel=2)
         return "sb3"
     return backend
+
+
+def _policy(name: str):
+    """An SB3 policy alias ("MlpPolicy") as it is, or a ``module.Class`` path imported."""
+    module, _, cls = str(name).rpartition(".")
+    if not module:
+        return name
+    try:
+        return getattr(importlib.import_module(module), cls)
+    except (ImportError, AttributeError):
+        raise ValueError(f"`policy` must be an SB3 alias or an importable class, got {name!r}.") from None
 
 
 def make_vec_env(env_id: str, env_kwargs: Mapping[str, Any], n_envs: int, seed: int,
@@ -362,7 +375,7 @@ def train(
         if hasattr(model, "load_replay_buffer") and rb.is_file():
             model.load_replay_buffer(str(rb))
     else:
-        model = cls(meta["policy"], env, seed=seed, device="cpu", verbose=verbose,
+        model = cls(_policy(meta["policy"]), env, seed=seed, device="cpu", verbose=verbose,
                     tensorboard_log=str(tb_dir) if tensorboard else None, **model_kwargs)
 
     eval_cb = EvalCallback(

@@ -152,7 +152,7 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         "eval_episodes": v.integer_at_least("eval_episodes", raw.get("eval_episodes", 5), 1),
         "save_freq": v.integer_at_least("save_freq", raw.get("save_freq", 50_000), 1),
     }
-    meta["vec_env_wrapper"] = _wrapper_specs(raw.get("vec_env_wrapper"))
+    meta["vec_env_wrapper"] = wrapper_specs(raw.get("vec_env_wrapper"))
     norm = raw.get("normalize", False)
     if isinstance(norm, str):
         norm = _eval_python("normalize", norm)
@@ -185,7 +185,7 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
     return kwargs, meta
 
 
-def _wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
+def wrapper_specs(spec: Any) -> list[tuple[type, dict[str, Any]]]:
     """The zoo's ``vec_env_wrapper``: a class path, or a list of paths / {path: kwargs}."""
     if spec is None:
         return []
