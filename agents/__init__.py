@@ -12,11 +12,11 @@ The subpackages are layers; each imports only the layers below it (``LAYERS``, c
   :mod:`agents.learning` (``train(algo, ...)``, the whole of ``train.py``; rewards; the
   zoo ymls; the registry of learned agents and what each read, ``learning.learned``):
   side by side, neither imports the other;
+- :mod:`agents.hybrid`: learned agents on top of a classical controller (the residual
+  ``ogy-delay+ppo``), which need both of the layer below;
 - :mod:`agents.teaching` (beside ``agents.evaluate``; neither imports the other):
   learning from a controller (BC, DAgger, RLPD demonstrations) and ``train_agent``,
   which trains any learned agent by name;
-- :mod:`agents.hybrid`: learned agents on top of a classical controller (the residual
-  ``ogy-delay+ppo``), which need both of the layer below;
 - :mod:`agents.evaluate`: agents by name (``parse_agent``: a controller or ``sb3:DIR``,
   ``SB3Agent``) and ``python -m agents.evaluate``;
 - :mod:`agents.benchmark` (top): ``python -m agents.benchmark --out docs/results``, over

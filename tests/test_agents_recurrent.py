@@ -18,7 +18,7 @@ import gear_env  # noqa: F401
 ENV_ID = "gear_env/HelicalGear-v0"
 FAST_ENV = {"warmup_periods": 20, "steps_per_period": 32}
 TINY_LSTM = "dict(lstm_hidden_size=8, net_arch=[8])"
-HYPERPARAMS = Path(__file__).resolve().parents[1] / "agents" / "hyperparams"
+HYPERPARAMS = Path(__file__).resolve().parents[1] / "agents" / "learning" / "hyperparams"
 
 
 @pytest.fixture(autouse=True)

@@ -214,6 +214,7 @@ def test_sb3_agent_stacks_frames_as_vecframestack_does():
 
     agent = SB3Agent.__new__(SB3Agent)  # SB3Agent's stacking alone, without a saved model
     agent.model, agent.obs_norm, agent.recurrent, agent.frame_stack = Model(), None, False, 3
+    agent.deployment = None  # no training wrapper that changes what the policy reads
     agent.reset()
     venv = VecFrameStack(DummyVecEnv([lambda: make_env(ENV_ID, FAST_ENV)]), 3)
     venv.seed(5)
