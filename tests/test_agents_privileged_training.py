@@ -14,6 +14,12 @@ from agents.evaluate import SB3Agent  # noqa: E402
 from agents.evaluation.judge import run_episode  # noqa: E402
 from agents.learning import asymmetric, curriculum  # noqa: E402
 from agents.learning.training import load_hyperparams, make_vec_env, train  # noqa: E402
+from gear_env._compat import NATIVE_VECTOR  # noqa: E402
+
+# The true state and the curriculum's set_state come from the native vector env (Gymnasium
+# 1.x); on 0.29 the curriculum refuses SB3's DummyVecEnv in one sentence.
+needs_native = pytest.mark.skipif(not NATIVE_VECTOR, reason="the native vector env needs "
+                                  "Gymnasium's 1.x vector API, missing on 0.29")
 
 ENV = "gear_env/HelicalGear-v0"
 CHEAP = {"omega0": 1.2, "max_detuning": 0.01, "variance": 5.22e-5, "steps_per_period": 32,
@@ -71,6 +77,7 @@ def test_asymmetric_critic_reads_the_state_and_the_actor_does_not(tmp_path):
     assert ep.length == 256
 
 
+@needs_native
 def test_asymmetric_training_sees_the_true_state():
     venv = asymmetric.StateObservationVecEnv(make_vec_env(ENV, CHEAP, 4, 0, info_keys=()))
     obs = venv.reset()
@@ -84,6 +91,7 @@ def test_asymmetric_training_sees_the_true_state():
                                                lambda _: 1e-3, actor_keys=("obs", "state"))
 
 
+@needs_native
 def test_curriculum_starts_near_the_orbit_and_moves_out():
     env_kwargs = {**CHEAP, "steps_per_period": 64}
     venv = curriculum.OrbitStartVecEnv(make_vec_env(ENV, env_kwargs, 8, 0, info_keys=()),
@@ -115,11 +123,13 @@ def test_curriculum_starts_near_the_orbit_and_moves_out():
     assert venv.distance(orbit[2] + 0.2 / np.sqrt(14)) == pytest.approx(0.2)
 
 
+@needs_native
 def test_curriculum_refuses_a_bad_ladder():
     with pytest.raises(ValueError, match="`radii` must be a non-empty increasing"):
         curriculum.OrbitStartVecEnv(make_vec_env(ENV, CHEAP, 2, 0, info_keys=()), radii=(0.1, 0.01))
 
 
+@needs_native
 def test_orbit_agent_trains_saves_loads_and_reads_the_observation(tmp_path):
     res = _train(tmp_path, "ppo-orbit", env_kwargs={**CHEAP, "steps_per_period": 64})
     agent = SB3Agent(res.out)
