@@ -8,6 +8,7 @@ does not know to the algorithm's constructor, which rejected them before.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
@@ -17,7 +18,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-pytest.importorskip("rl_zoo3", reason="rl-zoo3 comes with the `dev` extra")
+# Looked up, never imported here: importing rl_zoo3 replaces Gymnasium's TimeLimit for the
+# whole process (rl_zoo3.gym_patches), which would change every later test's infos. It runs
+# in its own subprocess below.
+pytestmark = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None,
+                                reason="rl-zoo3 comes with the `dev` extra")
 
 ROOT = Path(__file__).resolve().parents[1]
 HYPERPARAMS = ROOT / "agents" / "learning" / "hyperparams"
@@ -71,6 +76,4 @@ def test_rl_zoo3_trains_every_shipped_entry(tmp_path):
 
 
 def _has(module: str) -> bool:
-    import importlib.util
-
     return importlib.util.find_spec(module) is not None
