@@ -106,6 +106,19 @@ def _decide(lam, pts, variance, lyapunov_tol, period_tol) -> tuple[str, int | No
     return "quasi-periodic", None
 
 
+def classify_points(lam: float, xy: np.ndarray, omega: float, variance: float,
+                    lyapunov_tol: float, period_tol: float) -> RegimeResult:
+    """The rule of the module docstring on λ and a window of Poincaré points.
+
+    ``xy`` is (n, k) C-contiguous: the points' mesh coordinates ((x13, x14) for the
+    single pair, (x_a, x_a', x_b, x_b') for the two-stage train); the period is
+    searched over all n, the dispersion is that of the last 32.
+    """
+    regime, period = _decide(float(lam), xy, variance, lyapunov_tol, period_tol)
+    disp = float(ind.dispersion_nb(xy[-32:], ind.DEFAULT_MAX_PERIOD, ind.DEFAULT_FLOOR))
+    return RegimeResult(regime, period, float(lam), disp, omega, variance)
+
+
 def _check(variance, transient, n_periods, steps_per_period, lyapunov_tol, period_tol, window):
     variance = v.nonnegative("variance", variance)
     transient = v.integer_at_least("transient", transient, 0)
@@ -155,13 +168,11 @@ def classify_sweep(
         record=window, noise=noise, noise_tau=noise_tau,
     )
     grid = np.array(omegas, dtype=np.float64).reshape(-1)
-    out = []
-    for i in range(grid.shape[0]):
-        xy = np.ascontiguousarray(pts[i][:, dyn.X13 : dyn.X14 + 1])
-        regime, period = _decide(float(lam[i]), xy, variance, lyapunov_tol, period_tol)
-        disp = float(ind.dispersion_nb(xy[-32:], ind.DEFAULT_MAX_PERIOD, ind.DEFAULT_FLOOR))
-        out.append(RegimeResult(regime, period, float(lam[i]), disp, float(grid[i]), variance))
-    return tuple(out)
+    return tuple(
+        classify_points(float(lam[i]), np.ascontiguousarray(pts[i][:, dyn.X13 : dyn.X14 + 1]),
+                        float(grid[i]), variance, lyapunov_tol, period_tol)
+        for i in range(grid.shape[0])
+    )
 
 
 def classify(

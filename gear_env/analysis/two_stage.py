@@ -34,6 +34,7 @@ from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env import train_dynamics as td
 from gear_env.analysis import indicators as ind
+from gear_env.analysis import regime as reg
 from gear_env.analysis.bifurcation import DIRECTIONS, BifurcationResult
 from gear_env.analysis.lyapunov import DEFAULT_D0, LyapunovResult, benettin_map
 from gear_env.analysis.poincare import PoincareSection
@@ -43,7 +44,6 @@ from gear_env.analysis.regime import (
     DEFAULT_WINDOW,
     OnsetResult,
     RegimeResult,
-    _decide,
     onset_from_sweep,
 )
 from gear_env.noise import check_noise, mesh_frequencies
@@ -485,13 +485,15 @@ def lyapunov(
 
 def classify_points(lam: float, pts: np.ndarray, omega: float, variance: float,
                      lyapunov_tol: float, period_tol: float) -> RegimeResult:
-    """The regime rule on λ and a window of common-period points (n, 30); "diverged" if NaN."""
+    """The regime rule on λ and a window of common-period points (n, 30); "diverged" if NaN.
+
+    :func:`gear_env.analysis.regime.classify_points` (the single pair's rule) on the
+    points' :data:`MESH_COORDS`.
+    """
     xy = np.ascontiguousarray(pts[:, list(MESH_COORDS)])
     if not (np.isfinite(lam) and np.all(np.isfinite(xy))):
         return RegimeResult("diverged", None, math.nan, math.nan, omega, variance)
-    regime, period = _decide(float(lam), xy, variance, lyapunov_tol, period_tol)
-    disp = float(ind.dispersion_nb(xy[-32:], ind.DEFAULT_MAX_PERIOD, ind.DEFAULT_FLOOR))
-    return RegimeResult(regime, period, float(lam), disp, omega, variance)
+    return reg.classify_points(lam, xy, omega, variance, lyapunov_tol, period_tol)
 
 
 def classify_sweep(
