@@ -37,7 +37,31 @@ from gear_env.params import ModelParams
 
 
 @dataclass
-class EnvState:
+class BatchStateFields:
+    """The fields every env batch state opens with, in this order (see :class:`EnvState`).
+
+    The single pair's :class:`EnvState` and the two-stage train's ``TwoStageState``
+    (``gear_env.envs.twostage_state``) both start with these and add their own.
+    """
+
+    x: np.ndarray
+    win: np.ndarray
+    obs: np.ndarray
+    a: np.ndarray
+    z: np.ndarray
+    zlen: np.ndarray
+    zpos: np.ndarray
+    rng: list
+    sd: np.ndarray
+    variance: np.ndarray
+    omega0: np.ndarray
+    omega0_n: np.ndarray
+    episode_omega0: np.ndarray
+    t: np.ndarray
+
+
+@dataclass
+class EnvState(BatchStateFields):
     """Everything that fixes the future of a batch of ``n`` gear episodes (row i = env i).
 
     The single env holds a batch of one. ``env.unwrapped.get_state()`` returns a deep
@@ -80,20 +104,6 @@ class EnvState:
             (reward="return" compares the step's new readings with these).
     """
 
-    x: np.ndarray
-    win: np.ndarray
-    obs: np.ndarray
-    a: np.ndarray
-    z: np.ndarray
-    zlen: np.ndarray
-    zpos: np.ndarray
-    rng: list
-    sd: np.ndarray
-    variance: np.ndarray
-    omega0: np.ndarray
-    omega0_n: np.ndarray
-    episode_omega0: np.ndarray
-    t: np.ndarray
     coef: np.ndarray
     tab_index: np.ndarray
     y: np.ndarray

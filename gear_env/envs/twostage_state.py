@@ -21,7 +21,7 @@ from gear_env.envs import step as sc
 from gear_env.envs import twostage_step as ts
 from gear_env.envs.config import D_MAX, MAX_PERIOD, NOISE_BLOCK, POINT_BOUND, EnvConfig
 from gear_env.envs.episodes import refill_stream, sample_episode
-from gear_env.envs.state import omega0_obs
+from gear_env.envs.state import BatchStateFields, omega0_obs
 from gear_env.params import C_DXI
 from gear_env.train_params import TwoStageParams
 
@@ -106,7 +106,7 @@ class TwoStageConfig(EnvConfig):
 
 
 @dataclass
-class TwoStageState:
+class TwoStageState(BatchStateFields):
     """Everything that fixes the future of a batch of ``n`` two-stage episodes (row i = env i).
 
     A value as ``EnvState`` is: ``get_state()`` returns a deep copy, ``set_state(s)``
@@ -122,20 +122,6 @@ class TwoStageState:
         rate: (n,) zeros (the single env's ``lyapunov_rate``; no such reward here).
     """
 
-    x: np.ndarray
-    win: np.ndarray
-    obs: np.ndarray
-    a: np.ndarray
-    z: np.ndarray
-    zlen: np.ndarray
-    zpos: np.ndarray
-    rng: list
-    sd: np.ndarray
-    variance: np.ndarray
-    omega0: np.ndarray
-    omega0_n: np.ndarray
-    episode_omega0: np.ndarray
-    t: np.ndarray
     stages: np.ndarray
     shafts: np.ndarray
     d: np.ndarray
