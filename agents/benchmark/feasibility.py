@@ -264,6 +264,17 @@ def _fmt(x) -> str:
     return f"{x['regular_fraction']:.2f}"
 
 
+def constant_column(cell: dict[str, Any]) -> str:
+    """A cell's "best constant" column: its best ``constant:a`` fraction and a, and how many were pruned."""
+    consts = [(c["regular_fraction"], n) for n, c in cell.items()
+              if n.startswith("constant:") and isinstance(c, dict)]
+    pruned = sum(1 for n, c in cell.items() if n.startswith("constant:") and c == "pruned")
+    if consts:
+        bc, bn = max(consts)
+        return f"{bc:.2f} ({bn.split(':')[1]})" + (f", {pruned} pruned" if pruned else "")
+    return "pruned" if pruned else "–"
+
+
 def table(data: dict[str, Any]) -> str:
     """The markdown table of every stored cell."""
     rows = ["| model | task | authority | variance | no-control | random | best constant (a) "
@@ -274,14 +285,7 @@ def table(data: dict[str, Any]) -> str:
         cell = data["cells"][key]
         model, task, a, var = parse_key(key)
         status, best_o, _, _ = verdict(cell, task)
-        consts = [(c["regular_fraction"], n) for n, c in cell.items()
-                  if n.startswith("constant:") and isinstance(c, dict)]
-        pruned = sum(1 for n, c in cell.items() if n.startswith("constant:") and c == "pruned")
-        if consts:
-            bc, bn = max(consts)
-            const = f"{bc:.2f} ({bn.split(':')[1]})" + (f", {pruned} pruned" if pruned else "")
-        else:
-            const = "pruned" if pruned else "–"
+        const = constant_column(cell)
         rows.append(f"| {model} | {task} | {a:g} | {var:g} | {_fmt(cell.get('no-control'))} "
                     f"| {_fmt(cell.get('random'))} | {const} | {_fmt(cell.get('lqr'))} "
                     f"| {_fmt(cell.get('ogy-saturated'))} | {_fmt(cell.get('oracle'))} "

@@ -38,7 +38,14 @@ import gymnasium as gym
 import numpy as np
 
 import gear_env  # noqa: F401  (registers the id)
-from agents.benchmark.feasibility import CONSTANT_GRID, MAX_OPEN, MIN_CEILING, TEST_SEED, store
+from agents.benchmark.feasibility import (
+    CONSTANT_GRID,
+    MAX_OPEN,
+    MIN_CEILING,
+    TEST_SEED,
+    constant_column,
+    store,
+)
 from agents.controllers.base import EnvInfo
 from agents.controllers.observation import ConstantController, NoControl, RandomController
 from agents.controllers.train_lqr import TrainLQR
@@ -207,14 +214,7 @@ def table(data: dict[str, Any]) -> str:
     for key in sorted(data["cells"], key=parse_key):
         cell = data["cells"][key]
         task, a, var = parse_key(key)
-        consts = [(c["regular_fraction"], n) for n, c in cell.items()
-                  if n.startswith("constant:") and isinstance(c, dict)]
-        pruned = sum(1 for n, c in cell.items() if n.startswith("constant:") and c == "pruned")
-        if consts:
-            bc, bn = max(consts)
-            const = f"{bc:.2f} ({bn.split(':')[1]})" + (f", {pruned} pruned" if pruned else "")
-        else:
-            const = "pruned" if pruned else "–"
+        const = constant_column(cell)
         rows.append(f"| {task} | {a:g} | {var:g} | {_fmt(cell.get('no-control'))} | "
                     f"{_fmt(cell.get('random'))} | {const} | {_fmt(cell.get('train-lqr'))} | "
                     f"{verdict(cell)[0]} |")
