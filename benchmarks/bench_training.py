@@ -392,7 +392,9 @@ def main(argv: list[str] | None = None) -> int:
                 entries[row] = entry_of(row, args.env)
             except ValueError:
                 if row in named or row == REFERENCE:
-                    raise
+                    raise ValueError(f"`--env` must be a train split with an entry for {row!r} "
+                                     f"(agents/learning/hyperparams/{agent_of(row)}.yml), got "
+                                     f"{args.env!r}.") from None
                 skipped[row] = f"no entry for {args.env}"
     except ValueError as exc:
         print(f"bench_training.py: error: {exc}", file=sys.stderr)
