@@ -1,7 +1,7 @@
 """Training throughput of every learned agent's shipped entry, against SB3's PPO and the raw env.
 
     python benchmarks/bench_training.py [--env gear_env/Fixed-train-small-v1]
-        [--agents ppo,ppo@sbx,sac-obs,...] [--steps 32768] [--json out.json]
+        [--agents ppo,ppo@sbx,sac-obs,...] [--steps 16384] [--json out.json]
 
 One run measures, one after the other on the same machine state:
 
@@ -71,7 +71,7 @@ DEFAULT_ENV = "gear_env/Fixed-train-small-v1"
 #: The fewest env-steps of a timed run: one rollout of the shipped PPO entry (256 x 16),
 #: twice an off-policy entry's ``learning_starts`` (2048), so every row updates.
 MIN_STEPS = 4096
-DEFAULT_STEPS = 32_768
+DEFAULT_STEPS = 16_384  # docs/SPEED.md: ~10 min for every row on a loaded 2-core box
 RAW = "raw-env"
 REFERENCE = "ppo"  # SB3's PPO with the shipped entry: the ratio column's denominator
 PRE17 = ("ppo@pre-17", "sac@pre-17")
