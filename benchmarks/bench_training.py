@@ -14,7 +14,7 @@ One run measures, one after the other on the same machine state:
   trained by ``agents.teaching.train_agent`` as ``train.py`` trains it, on SB3 (the
   ``sac`` row too, whose shipped backend is SBX: that is the ``sac@sbx`` row);
 - ``ppo@sbx`` and ``sac@sbx``: the same PPO and SAC entries on SBX (JAX; the extra
-  ``gear-env[sbx]``, ``pip install "sbx-rl>=0.20"``). SAC's entry maps key for key.
+  ``gear-env[sbx]``, ``pip install sbx-rl``). SAC's entry maps key for key.
   PPO's maps but for its policy's activation: torch's ``nn.ReLU`` becomes JAX's
   ``jax.nn.relu`` and SB3's default ``ortho_init=True`` is passed on; what does not
   map is printed (:data:`SBX_PPO_UNMAPPED`);
@@ -141,7 +141,7 @@ def missing_extra(row: str) -> str | None:
 
     agent = agent_of(row)
     if row.endswith("@sbx") and importlib.util.find_spec("sbx") is None:
-        return "SBX not installed (extra gear-env[sbx], pip install 'sbx-rl>=0.20')"
+        return "SBX not installed (extra gear-env[sbx], pip install sbx-rl)"
     if agent == "ppo_lstm" and importlib.util.find_spec("sb3_contrib") is None:
         return "sb3-contrib not installed (extra gear-env[recurrent])"
     if agent in LEARNED and LEARNED[agent].method in ("bc", "dagger") \
