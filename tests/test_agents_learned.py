@@ -22,6 +22,7 @@ EXPECTED = {
     "dagger-lqr": ["lqr-teacher"],
     "ogy-delay+ppo": "observation", "ppo-asym": ["state-critic"], "ppo-orbit": ["orbit-resets"],
     "ppo-obs": "observation", "sac-obs": "observation", "td3-obs": "observation",
+    "ppo-band": "observation",
 }
 HYBRID = {"ogy-delay+ppo": "ogy-delay"}
 TEACHERS = {"bc-ogy": "ogy-delay", "dagger-ogy": "ogy-delay", "rlpd-ogy": "ogy-delay",
@@ -48,10 +49,11 @@ def test_record_of_each_shipped_yml_is_derived_from_its_reward_and_teacher(name)
 
 def test_the_rl_methods_modules_state_the_record_the_registry_derives():
     from agents.hybrid import residual
-    from agents.learning import asymmetric, curriculum, from_scratch
+    from agents.learning import asymmetric, authority, curriculum, from_scratch
 
     modules = {"ogy-delay+ppo": residual, "ppo-asym": asymmetric, "ppo-orbit": curriculum,
-               "ppo-obs": from_scratch, "sac-obs": from_scratch, "td3-obs": from_scratch}
+               "ppo-obs": from_scratch, "sac-obs": from_scratch, "td3-obs": from_scratch,
+               "ppo-band": authority}
     for name, module in modules.items():
         for env_id in V1_TRAIN:
             env_kwargs = load_hyperparams(name, env_id).get("env_kwargs") or {}

@@ -99,6 +99,10 @@ LEARNED: dict[str, LearnedAgent] = {
     "ppo-obs": LearnedAgent("ppo-obs", "ppo"),
     "sac-obs": LearnedAgent("sac-obs", "sac"),
     "td3-obs": LearnedAgent("td3-obs", "td3"),
+    # ppo-obs with an authority curriculum: the train env's band narrows from 5x the
+    # task's to the task's (agents.learning.authority); the env's own settings, resets
+    # and reward, so from scratch.
+    "ppo-band": LearnedAgent("ppo-band", "ppo"),
 }
 assert set(LEARNED) <= set(ALGOS), "every learned agent is a name agents.envs.ALGOS accepts"
 

@@ -397,14 +397,26 @@ def train(
     )
     total = meta["n_timesteps"]
     remaining = max(total - int(model.num_timesteps), 0)
+    callbacks = [ckpt_cb, eval_cb]
+    curriculum = None
+    if meta["authority"] is not None:
+        # optional (the `train` extra): the curriculum is an SB3 callback
+        from agents.learning import authority
+
+        spec = authority.check_schedule(meta["authority"])
+        cb = authority.AuthorityCurriculum(total, **spec)
+        callbacks.append(cb)
+        # The task's band, as the train env was built: the run's env_kwargs keep it, so the
+        # model is deployed there (agents.evaluate.MODEL_KEYS).
+        curriculum = authority.record(spec, authority.task_band(authority.native_env(env).config))
     # Written now too, so that checkpoints can be evaluated while training runs.
     _write_config(out, _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta,
-                               model, None, resumed_from, model_record))
+                               model, None, resumed_from, model_record, curriculum))
     t0 = time.perf_counter()
     if remaining > 0:
         model.learn(
             total_timesteps=remaining,
-            callback=CallbackList([ckpt_cb, eval_cb, *(extra_callbacks or [])]),
+            callback=CallbackList([*callbacks, *(extra_callbacks or [])]),
             progress_bar=progress_bar,
             reset_num_timesteps=resumed_from is None,
             tb_log_name=algo,
@@ -418,7 +430,7 @@ def train(
         vn_path = out / "vecnormalize.pkl"
         env.save(str(vn_path))
     config = _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta, model,
-                     train_seconds, resumed_from, model_record)
+                     train_seconds, resumed_from, model_record, curriculum)
     config_path = _write_config(out, config)
     eval_log = eval_dir / "evaluations.npz"
     env.close()
@@ -448,7 +460,7 @@ def _model_record(venv) -> dict[str, Any] | None:
 
 
 def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, train_seconds,
-            resumed_from, model_record=None) -> dict[str, Any]:
+            resumed_from, model_record=None, curriculum=None) -> dict[str, Any]:
     import stable_baselines3  # optional (the `train` extra): SB3 loads only when training
     import torch  # optional (the `train` extra): torch loads only when a model is trained or loaded
 
@@ -467,6 +479,8 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
         "train_seconds": None if train_seconds is None else round(train_seconds, 2),
         "resumed_from": str(resumed_from) if resumed_from else None,
         "learned": learned_record(algo, env_kwargs),  # what it read in training (issue 27)
+        # A curriculum over the train env's own settings (agents.learning.authority), if any.
+        **({"curriculum": curriculum} if curriculum is not None else {}),
         "versions": {"stable_baselines3": stable_baselines3.__version__,
                      "torch": str(torch.__version__), **_sbx_versions(raw),
                      **_contrib_versions(algo)},

@@ -41,12 +41,14 @@ _META_KEYS = (
     "backend",
     "imitation",  # bc-ogy, dagger-ogy, dagger-lqr (agents.teaching.imitation)
     "rlpd",  # rlpd-ogy's demonstrations (agents.teaching.rlpd)
+    "authority",  # ppo-band's authority curriculum (agents.learning.authority)
 )
 
 
 #: The keys of our trainer that rl-zoo3 does not know (its ExperimentManager hands every
 #: unknown key to the algorithm's constructor): they live in ``<algo>.train.yml``.
-TRAIN_KEYS = ("backend", "eval_freq", "eval_episodes", "save_freq", "imitation", "rlpd")
+TRAIN_KEYS = ("backend", "eval_freq", "eval_episodes", "save_freq", "imitation", "rlpd",
+              "authority")
 
 
 def _entry(file: Path, env_id: str) -> dict[str, Any] | None:
@@ -137,7 +139,8 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
     Returns:
         ``(model_kwargs, meta)`` where meta has ``n_timesteps``, ``n_envs``, ``policy``,
         ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
-        ``eval_freq``, ``eval_episodes`` and ``save_freq``.
+        ``eval_freq``, ``eval_episodes``, ``save_freq``, ``vec_env_wrapper`` and
+        ``authority`` (the authority curriculum's schedule, or None).
     """
     # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
@@ -153,6 +156,8 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         "save_freq": v.integer_at_least("save_freq", raw.get("save_freq", 50_000), 1),
     }
     meta["vec_env_wrapper"] = wrapper_specs(raw.get("vec_env_wrapper"))
+    # The authority curriculum's schedule (agents.learning.authority.check_schedule reads it).
+    meta["authority"] = raw.get("authority")
     norm = raw.get("normalize", False)
     if isinstance(norm, str):
         norm = _eval_python("normalize", norm)

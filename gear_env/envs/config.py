@@ -74,6 +74,8 @@ OMEGA0_MAX = 2.0
 # beyond these the model is not known to be integrable, so they are the bounds.
 MU_MAX = 5.0
 MAX_DAMPING_MAX = 20.0
+# The frequency band stays below 90 % of ω0, so that ω = ω0 (1 + max_detuning a) > 0.
+MAX_DETUNING_MAX = 0.9
 VARIANCE_MAX = 1.0
 # Sizes: periods_per_step and warmup_periods bound the (P, 14) point buffers (1e5
 # periods: 11 MB), steps_per_period the (2N + 1, 4) mesh tables.
@@ -228,7 +230,7 @@ class EnvConfig:
         scenario = v.choice("scenario", kw["scenario"], SCENARIOS)
         omega0 = _number_or_range("omega0", kw["omega0"], allow_name="chaotic")
         run_up = _pair("run_up", kw["run_up"])
-        max_detuning = v.in_range("max_detuning", kw["max_detuning"], 0.0, 0.9)
+        max_detuning = v.in_range("max_detuning", kw["max_detuning"], 0.0, MAX_DETUNING_MAX)
         n_steps = v.integer_at_least("steps_per_period", kw["steps_per_period"],
                                      dyn.MIN_STEPS_PER_PERIOD)
         if n_steps > MAX_STEPS_PER_PERIOD:

@@ -14,10 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gear_env import _validate as v
 from gear_env import dynamics as dyn
 from gear_env.envs import rewards as rw
 from gear_env.envs import step as sc
 from gear_env.envs.config import (
+    MAX_DAMPING_MAX,
+    MAX_DETUNING_MAX,
     MAX_PERIOD,
     NOISE_BLOCK,
     OBS_CENTER,
@@ -172,6 +175,7 @@ class CoreAccess:
     """What the single and the vector env expose of their :class:`Core` (``self._core``)."""
 
     _core: Core
+    config: EnvConfig
 
     @property
     def tables(self) -> np.ndarray:
@@ -186,6 +190,37 @@ class CoreAccess:
     @record_kpis.setter
     def record_kpis(self, on: bool) -> None:
         self._core.record_kpis = bool(on)
+
+    def set_authority(self, *, max_detuning: float | None = None,
+                      max_damping: float | None = None) -> None:
+        """Change the actuator's band from the next step on: the authority of the action.
+
+        The action keeps its meaning relative to the band, a ∈ [-1, 1] of the current one
+        (ω = ω0 (1 + max_detuning · a), Δξ = max_damping · (a + 1) / 2): a step after
+        ``set_authority(max_detuning=b)`` is bit for bit a step of an env built with
+        ``max_detuning=b`` from the same state. Nothing else changes: the episodes, their
+        resets and the observation are the env's own. An authority curriculum
+        (``agents.learning.authority``) narrows the band while an agent trains.
+
+        Args:
+            max_detuning: The relative frequency band, in [0, 0.9] (None: unchanged).
+            max_damping: The largest added damping ratio Δξ, in [0, 20] (None: unchanged).
+        """
+        changes = {}
+        if max_detuning is not None:
+            changes["max_detuning"] = v.in_range("max_detuning", max_detuning, 0.0,
+                                                 MAX_DETUNING_MAX)
+        if max_damping is not None:
+            changes["max_damping"] = v.in_range("max_damping", max_damping, 0.0, MAX_DAMPING_MAX)
+        if not changes:
+            return
+        core = self._core
+        cfg = dataclasses.replace(core.cfg, **changes)
+        # The config and the step core's copy of the band stay one: controllers read the
+        # first (EnvInfo), the step the second.
+        core.cfg = self.config = cfg
+        core.step_cfg = core.step_cfg._replace(max_det=cfg.max_detuning,
+                                               max_damp=cfg.max_damping)
 
     def get_state(self) -> EnvState:
         """A deep copy of everything that fixes the future of the env's episodes.
