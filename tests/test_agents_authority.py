@@ -132,7 +132,8 @@ def test_the_curriculum_refuses_an_env_without_the_setter():
 # ----------------------------------------------------------------------------- the agent
 
 def test_ppo_band_is_ppo_obs_plus_the_curriculum_and_reads_the_observation():
-    assert RL_METHODS["ppo-band"] == "ppo" and authority.NAMES == {"ppo-band": "ppo"}
+    assert authority.NAMES == {"ppo-band": "ppo", "ppo-band-lyap": "ppo"}
+    assert all(RL_METHODS[name] == algo for name, algo in authority.NAMES.items())
     for split in ("Fixed", "Windows", "Sensing", "Damping"):
         env_id = f"gear_env/{split}-train-small-v1"
         band, obs = load_hyperparams("ppo-band", env_id), load_hyperparams("ppo-obs", env_id)
@@ -140,6 +141,10 @@ def test_ppo_band_is_ppo_obs_plus_the_curriculum_and_reads_the_observation():
         assert band == obs  # the curriculum is the only difference
         from_scratch.check_observation_only("ppo-band", band)
         assert authority.READS == learned_record("ppo-band", band["env_kwargs"])
+        lyap, ppo = load_hyperparams("ppo-band-lyap", env_id), load_hyperparams("ppo", env_id)
+        assert lyap.pop("authority") == {"start_factor": 5.0, "narrow_share": 0.6}
+        assert lyap == ppo  # the privileged reference: ppo.yml with the same curriculum
+        assert authority.PRIVILEGED_READS == learned_record("ppo-band-lyap", lyap["env_kwargs"])
 
 
 @needs_native

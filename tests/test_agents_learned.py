@@ -22,7 +22,7 @@ EXPECTED = {
     "dagger-lqr": ["lqr-teacher"],
     "ogy-delay+ppo": "observation", "ppo-asym": ["state-critic"], "ppo-orbit": ["orbit-resets"],
     "ppo-obs": "observation", "sac-obs": "observation", "td3-obs": "observation",
-    "ppo-band": "observation",
+    "ppo-band": "observation", "ppo-band-lyap": ["twin-reward"],
 }
 HYBRID = {"ogy-delay+ppo": "ogy-delay"}
 TEACHERS = {"bc-ogy": "ogy-delay", "dagger-ogy": "ogy-delay", "rlpd-ogy": "ogy-delay",

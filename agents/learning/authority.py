@@ -31,6 +31,11 @@ vector env, :meth:`gear_env.envs.state.CoreAccess.set_authority`); the reward, t
 resets and the observation stay the env's own, so the record stays
 ``{"training_reads": "observation", "teacher": None, "hybrid": False}``.
 
+``ppo-band-lyap`` is its privileged reference: ``ppo.yml``'s entry (``reward="lyapunov"``,
+the twin of the true state: ``["twin-reward"]``) with the same curriculum. It asks
+whether the curriculum carries a policy that learns at the wide band down to the task's;
+it is not from scratch.
+
 The curriculum is set in the entry's ``.train.yml`` (``authority: {start_factor: 5,
 narrow_share: 0.6}``, a key of our trainer that rl-zoo3 does not know: rl-zoo3 trains
 ``ppo-band.yml`` as the plain ``ppo-obs`` entry); ``agents.learning.training.train``
@@ -51,8 +56,10 @@ from gear_env import _validate as v
 
 #: What ``ppo-band`` reads in training (issue 27's "learned" record).
 READS = {"training_reads": "observation", "teacher": None, "hybrid": False}
+#: What ``ppo-band-lyap`` reads: ppo.yml's reward="lyapunov", a twin of the true state.
+PRIVILEGED_READS = {"training_reads": ["twin-reward"], "teacher": None, "hybrid": False}
 #: The entries with an authority curriculum, and their SB3 algorithm.
-NAMES = {"ppo-band": "ppo"}
+NAMES = {"ppo-band": "ppo", "ppo-band-lyap": "ppo"}
 #: The schedule's defaults: 5x the task's band, narrowed over the first 60 % of the budget.
 START_FACTOR = 5.0
 NARROW_SHARE = 0.6

@@ -103,6 +103,8 @@ LEARNED: dict[str, LearnedAgent] = {
     # task's to the task's (agents.learning.authority); the env's own settings, resets
     # and reward, so from scratch.
     "ppo-band": LearnedAgent("ppo-band", "ppo"),
+    # Its privileged reference: ppo.yml (reward="lyapunov") with the same curriculum.
+    "ppo-band-lyap": LearnedAgent("ppo-band-lyap", "ppo"),
 }
 assert set(LEARNED) <= set(ALGOS), "every learned agent is a name agents.envs.ALGOS accepts"
 
