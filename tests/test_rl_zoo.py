@@ -1,5 +1,7 @@
-"""rl-zoo3 reads every shipped hyperparameter yml (issue 25): ``rl_zoo3.train`` itself trains
-each algorithm's entry for a few hundred steps and saves a model.
+"""rl-zoo3 reads every shipped hyperparameter yml that is a plain SB3 entry (issue 25):
+``rl_zoo3.train`` itself trains each algorithm's entry, and each learned agent's of
+``AGENT_YMLS``, for a few hundred steps and saves a model (which ymls are not, and why:
+``AGENT_YMLS``' comment).
 
 Our trainer's own keys (``backend``, ``eval_freq``, ``save_freq``) are not in these files but
 in ``<algo>.train.yml`` beside them (``agents.learning.zoo``): rl-zoo3 hands every key it
