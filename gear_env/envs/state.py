@@ -240,7 +240,29 @@ class CoreAccess:
         return self._core.state.copy()
 
 
-class Core:
+class BatchCore:
+    """What both step cores (the pair's :class:`Core`, the train's ``TwoStageCore``) share.
+
+    A subclass sets ``cfg`` (its config, whose ``noise_args`` give the Δω stream's
+    mode and block), ``state`` (its batch state) and ``_entries`` (the compiled entry
+    point of each step function, filled at the first call).
+    """
+
+    _entries: dict
+
+    def __getstate__(self) -> dict:
+        """Copy and pickle everything but the compiled entry points (looked up again)."""
+        d = self.__dict__.copy()
+        d["_entries"] = {}
+        return d
+
+    def refill(self, i: int) -> None:
+        """Append a block of normals to env i's Δω stream (compacting its row)."""
+        mode, _, _, n_sub = self.cfg.noise_args
+        refill_stream(self.state, i, mode, n_sub)
+
+
+class Core(BatchCore):
     """The Python side of the step core over one :class:`EnvState` batch.
 
     Holds what does not change during an episode (the config, the mesh tables and the
@@ -300,18 +322,7 @@ class Core:
         # (`sc.entry_point`: fixed for a core's life), filled at the first call.
         self._entries: dict = {}
 
-    def __getstate__(self) -> dict:
-        """Copy and pickle everything but the compiled entry points (looked up again)."""
-        d = self.__dict__.copy()
-        d["_entries"] = {}
-        return d
-
     # ------------------------------------------------------------------ the stream
-    def refill(self, i: int) -> None:
-        """Append a block of normals to env i's Δω stream (compacting its row)."""
-        mode, _, _, n_sub = self.cfg.noise_args
-        refill_stream(self.state, i, mode, n_sub)
-
     def draw(self, i: int, a_in: np.ndarray, delta: np.ndarray, omegas: np.ndarray,
              om_steps: np.ndarray | None = None) -> None:
         """`_pre` for env i (refilling its stream as needed); raises on a bad action."""

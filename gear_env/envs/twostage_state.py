@@ -20,8 +20,8 @@ from gear_env import train_dynamics as td
 from gear_env.envs import step as sc
 from gear_env.envs import twostage_step as ts
 from gear_env.envs.config import D_MAX, MAX_PERIOD, NOISE_BLOCK, POINT_BOUND, EnvConfig
-from gear_env.envs.episodes import refill_stream, sample_episode
-from gear_env.envs.state import BatchStateFields, omega0_obs
+from gear_env.envs.episodes import sample_episode
+from gear_env.envs.state import BatchCore, BatchStateFields, omega0_obs
 from gear_env.params import C_DXI
 from gear_env.train_params import TwoStageParams
 
@@ -186,7 +186,7 @@ class TwoStageState(BatchStateFields):
                                  f"field {f.name!r} does not match.")
 
 
-class TwoStageCore:
+class TwoStageCore(BatchCore):
     """The Python side of the two-stage step core over one :class:`TwoStageState` batch.
 
     The interface of ``gear_env.envs.state.Core`` (``reset``, ``step``, ``install``,
@@ -223,17 +223,6 @@ class TwoStageCore:
         self.work = ts.TSStepWork(a_in=self.a_in, pts=self.pts, ratios=self.ratios,
                                   om_steps=self.om_steps)
         self._entries: dict = {}
-
-    def __getstate__(self) -> dict:
-        """Copy and pickle everything but the compiled entry points (looked up again)."""
-        d = self.__dict__.copy()
-        d["_entries"] = {}
-        return d
-
-    def refill(self, i: int) -> None:
-        """Append a block of normals to env i's Δω stream."""
-        mode, _, _, n_sub = self.cfg.noise_args
-        refill_stream(self.state, i, mode, n_sub)
 
     def draw(self, i: int, a_in: np.ndarray, delta: np.ndarray, omegas: np.ndarray) -> None:
         """``step._pre`` for env i over ``omegas.shape[0]`` stage-1 periods (refilling)."""
