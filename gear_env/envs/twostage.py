@@ -14,11 +14,10 @@ from gymnasium import spaces
 from gymnasium.error import DependencyNotInstalled
 from gymnasium.vector.utils import batch_space
 
-from gear_env import _validate as v
 from gear_env._compat import FALLBACK_NOTE, GYMNASIUM_VERSION, NATIVE_VECTOR, AutoresetMode
 from gear_env.envs.helical_gear import HelicalGearEnv
 from gear_env.envs.twostage_state import TwoStageConfig, TwoStageCore, TwoStageState
-from gear_env.envs.vector import HelicalGearVectorEnv
+from gear_env.envs.vector import HelicalGearVectorEnv, vector_options
 from gear_env.train_params import TwoStageParams
 
 TWO_STAGE_ID = "gear_env/TwoStage-v0"
@@ -245,16 +244,7 @@ class TwoStageVectorEnv(HelicalGearVectorEnv):
                       warmup_periods=warmup_periods, effort_weight=effort_weight,
                       dispersion_window=dispersion_window, noise=noise, noise_tau=noise_tau,
                       params=params)
-        n = v.integer_at_least("num_envs", num_envs, 1)
-        if max_episode_steps is not None:
-            max_episode_steps = v.integer_at_least("max_episode_steps", max_episode_steps, 1)
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            names = [m.value for m in AutoresetMode]
-            raise ValueError(
-                f"`autoreset_mode` must be one of {names!r}, got {autoreset_mode!r}."
-            ) from None
+        n, max_episode_steps, mode = vector_options(num_envs, max_episode_steps, autoreset_mode)
         if render_mode is not None:
             raise ValueError(f"`render_mode` must be None (the two-stage env has no "
                              f"renderer), got {render_mode!r}.")

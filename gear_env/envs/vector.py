@@ -134,16 +134,7 @@ class HelicalGearVectorEnv(CoreAccess, VectorEnv):
             observe_plant=observe_plant,
             model=model,
         )
-        n = v.integer_at_least("num_envs", num_envs, 1)
-        if max_episode_steps is not None:
-            max_episode_steps = v.integer_at_least("max_episode_steps", max_episode_steps, 1)
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            names = [m.value for m in AutoresetMode]
-            raise ValueError(
-                f"`autoreset_mode` must be one of {names!r}, got {autoreset_mode!r}."
-            ) from None
+        n, max_episode_steps, mode = vector_options(num_envs, max_episode_steps, autoreset_mode)
         if render_mode is not None:
             v.choice("render_mode", render_mode, self.metadata["render_modes"])
         self.metadata = {**type(self).metadata, "autoreset_mode": mode}
@@ -433,6 +424,26 @@ class HelicalGearVectorEnv(CoreAccess, VectorEnv):
                          title=f"HelicalGear-v0 env {i}  ω0={self._core.state.omega0[i]:.3f}")
             for i, rec in enumerate(self._recorders)
         )
+
+
+def vector_options(num_envs, max_episode_steps,
+                   autoreset_mode) -> tuple[int, int | None, AutoresetMode]:
+    """The checked ``num_envs``, ``max_episode_steps`` and ``autoreset_mode`` of a vector env.
+
+    Raises:
+        ValueError: One sentence naming the argument, its value and what was expected.
+    """
+    n = v.integer_at_least("num_envs", num_envs, 1)
+    if max_episode_steps is not None:
+        max_episode_steps = v.integer_at_least("max_episode_steps", max_episode_steps, 1)
+    try:
+        mode = AutoresetMode(autoreset_mode)
+    except ValueError:
+        names = [m.value for m in AutoresetMode]
+        raise ValueError(
+            f"`autoreset_mode` must be one of {names!r}, got {autoreset_mode!r}."
+        ) from None
+    return n, max_episode_steps, mode
 
 
 def _merge_info(infos: dict[str, Any], rinfo: dict[str, Any], idx: np.ndarray) -> None:
