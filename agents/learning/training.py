@@ -409,6 +409,14 @@ def train(
         # The task's band, as the train env was built: the run's env_kwargs keep it, so the
         # model is deployed there (agents.evaluate.MODEL_KEYS).
         curriculum = authority.record(spec, authority.task_band(authority.native_env(env).config))
+    if meta["effort_ramp"] is not None:
+        # optional (the `train` extra): the ramp is an SB3 callback
+        from agents.learning import authority, effort
+
+        spec = effort.check_ramp(meta["effort_ramp"])
+        callbacks.append(effort.EffortRamp(total, **spec))
+        start = authority.native_env(env).config.effort_weight
+        curriculum = {**(curriculum or {}), **effort.record(spec, start)}
     # Written now too, so that checkpoints can be evaluated while training runs.
     _write_config(out, _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta,
                                model, None, resumed_from, model_record, curriculum))
@@ -479,7 +487,8 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
         "train_seconds": None if train_seconds is None else round(train_seconds, 2),
         "resumed_from": str(resumed_from) if resumed_from else None,
         "learned": learned_record(algo, env_kwargs),  # what it read in training (issue 27)
-        # A curriculum over the train env's own settings (agents.learning.authority), if any.
+        # A curriculum over the train env's own settings (agents.learning.authority,
+        # agents.learning.effort), if any.
         **({"curriculum": curriculum} if curriculum is not None else {}),
         "versions": {"stable_baselines3": stable_baselines3.__version__,
                      "torch": str(torch.__version__), **_sbx_versions(raw),

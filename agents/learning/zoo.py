@@ -42,13 +42,14 @@ _META_KEYS = (
     "imitation",  # bc-ogy, dagger-ogy, dagger-lqr (agents.teaching.imitation)
     "rlpd",  # rlpd-ogy's demonstrations (agents.teaching.rlpd)
     "authority",  # ppo-band's authority curriculum (agents.learning.authority)
+    "effort_ramp",  # the effort ramp (agents.learning.effort)
 )
 
 
 #: The keys of our trainer that rl-zoo3 does not know (its ExperimentManager hands every
 #: unknown key to the algorithm's constructor): they live in ``<algo>.train.yml``.
 TRAIN_KEYS = ("backend", "eval_freq", "eval_episodes", "save_freq", "imitation", "rlpd",
-              "authority")
+              "authority", "effort_ramp")
 
 
 def _entry(file: Path, env_id: str) -> dict[str, Any] | None:
@@ -140,7 +141,8 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         ``(model_kwargs, meta)`` where meta has ``n_timesteps``, ``n_envs``, ``policy``,
         ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
         ``eval_freq``, ``eval_episodes``, ``save_freq``, ``vec_env_wrapper`` and
-        ``authority`` (the authority curriculum's schedule, or None).
+        ``authority`` (the authority curriculum's schedule, or None) and ``effort_ramp``
+        (the effort ramp's, or None).
     """
     # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
@@ -158,6 +160,8 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
     meta["vec_env_wrapper"] = wrapper_specs(raw.get("vec_env_wrapper"))
     # The authority curriculum's schedule (agents.learning.authority.check_schedule reads it).
     meta["authority"] = raw.get("authority")
+    # The effort ramp's (agents.learning.effort.check_ramp reads it).
+    meta["effort_ramp"] = raw.get("effort_ramp")
     norm = raw.get("normalize", False)
     if isinstance(norm, str):
         norm = _eval_python("normalize", norm)

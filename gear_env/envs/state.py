@@ -232,6 +232,23 @@ class CoreAccess:
         core.step_cfg = core.step_cfg._replace(max_det=cfg.max_detuning,
                                                max_damp=cfg.max_damping)
 
+    def set_effort_weight(self, weight: float) -> None:
+        """Change the reward's effort weight from the next step on.
+
+        The reward is the env's own, ``r = -D - effort_weight · effort`` (``D`` the
+        dispersion, or the return residual with ``reward="return"``): a step after
+        ``set_effort_weight(w)`` is bit for bit a step of an env built with
+        ``effort_weight=w`` from the same state. Nothing else changes. An effort ramp
+        (``agents.learning.effort``) raises it while an agent trains.
+
+        Args:
+            weight: The weight, a finite number >= 0.
+        """
+        w = v.nonnegative("effort_weight", weight)
+        core = self._core
+        core.cfg = self.config = dataclasses.replace(core.cfg, effort_weight=w)
+        core.step_cfg = core.step_cfg._replace(effort_weight=w)
+
     def get_state(self) -> EnvState:
         """A deep copy of everything that fixes the future of the env's episodes.
 

@@ -1,7 +1,11 @@
 # sac-obs: the keys of our trainer that are not rl-zoo3's (see ppo.train.yml), keyed by env
 # id as sac-obs.yml is; load_hyperparams merges them into its entries.
 #   eval_freq, save_freq: EvalCallback / CheckpointCallback periods in env-steps
+#   backend: sbx trains with SBX's SAC (JAX, the extra gear-env[sbx]), as sac.train.yml
+#     does; without the extra it falls back to SB3 with a warning. config.yml records
+#     the backend a run used.
 gear_env/HelicalGear-v0: &train
+  backend: sbx
   eval_freq: 50000
   save_freq: 25000
 gear_env/Fixed-train-small-v1: *train

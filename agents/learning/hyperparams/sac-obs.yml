@@ -4,7 +4,7 @@
 # Reward: reward="return", record {"training_reads": "observation", "teacher": null,
 # "hybrid": false}. Against sac.yml: a small fixed entropy coefficient (0.005) instead of
 # 'auto' (issue 27: SAC's automatic entropy keeps its noise as wide as the band), gamma
-# 0.99, and SB3 (PyTorch) so that a run does not depend on the optional SBX extra.
+# 0.99. Backend: sac-obs.train.yml (SBX where installed, else SB3).
 gear_env/HelicalGear-v0: &gear
   n_envs: 64
   n_timesteps: !!float 2e5
