@@ -1,7 +1,9 @@
 """The from-scratch observation-only entries ``ppo-obs``, ``sac-obs`` and ``td3-obs``.
 
-Plain SB3 PPO, SAC and TD3 (their ymls in ``agents/learning/hyperparams``) trained on one
-of the env's observation-only rewards, with the env's own resets, no teacher and no base
+Plain PPO (SB3), SAC and TD3 (SBX's, JAX, where the extra ``gear-env[sbx]`` is installed,
+else SB3's: their ``.train.yml`` says ``backend: sbx``; config.yml records which ran), with
+their ymls in ``agents/learning/hyperparams``, trained on one of the env's observation-only
+rewards, with the env's own resets, no teacher and no base
 controller: issue 27's "from scratch". What keeps them so is in the yml, and
 :func:`check_observation_only` reads it: the entry's ``reward`` is one the env computes
 from the observation (``"return"``, the period-p return residual, or ``"dispersion"``),
