@@ -5,6 +5,7 @@
 # "hybrid": false}. Against td3.yml: Gaussian action noise 0.05 (a twentieth of the band
 # instead of a tenth), gamma 0.99, and td3.yml's 4 envs raised to sac.yml's 64 with 16
 # gradient steps per vector step (the same 1 : 4 ratio of updates to transitions).
+# Backend: td3-obs.train.yml (SBX where installed, else SB3).
 gear_env/HelicalGear-v0: &gear
   n_envs: 64
   n_timesteps: !!float 2e5
