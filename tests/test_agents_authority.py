@@ -11,10 +11,12 @@ from gear_env.envs.helical_gear import HelicalGearEnv
 
 pytest.importorskip("stable_baselines3")
 
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+
 from agents.envs import RL_METHODS, make_env  # noqa: E402
 from agents.evaluate import SB3Agent  # noqa: E402
 from agents.evaluation.judge import run_episode  # noqa: E402
-from agents.learning import authority, from_scratch  # noqa: E402
+from agents.learning import authority, from_scratch, schedule  # noqa: E402
 from agents.learning.learned import learned_record  # noqa: E402
 from agents.learning.zoo import load_hyperparams  # noqa: E402
 
@@ -126,7 +128,7 @@ def test_the_curriculum_refuses_an_env_without_the_setter():
 
     venv = DummyVecEnv([lambda: make_env(ENV, CHEAP)])
     with pytest.raises(ValueError, match="`env` must wrap the native vector env"):
-        authority.native_env(venv)
+        schedule.native_env(venv)
 
 
 # ----------------------------------------------------------------------------- the agent
@@ -153,11 +155,11 @@ def test_ppo_band_trains_narrows_saves_loads_and_deploys_at_the_task_band(tmp_pa
 
     seen = []
 
-    class Spy(authority.BaseCallback):
+    class Spy(BaseCallback):
         """Reads the band the training env steps with at each rollout (after the curriculum)."""
 
         def _on_rollout_start(self):
-            native = authority.native_env(self.training_env)
+            native = schedule.native_env(self.training_env)
             seen.append((self.num_timesteps, native.config.max_detuning,
                          native._core.step_cfg.max_det))
 
@@ -202,9 +204,9 @@ def test_the_curriculum_resumes_at_the_band_of_the_steps_done(tmp_path):
     train("ppo-band", save_freq=256, **common)
     seen = []
 
-    class Spy(authority.BaseCallback):
+    class Spy(BaseCallback):
         def _on_rollout_start(self):
-            seen.append((self.num_timesteps, authority.native_env(self.training_env)
+            seen.append((self.num_timesteps, schedule.native_env(self.training_env)
                          .config.max_detuning))
 
         def _on_step(self):

@@ -9,7 +9,9 @@ from gear_env.envs.helical_gear import HelicalGearEnv
 
 pytest.importorskip("stable_baselines3")
 
-from agents.learning import authority, effort  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+
+from agents.learning import effort, schedule  # noqa: E402
 
 needs_native = pytest.mark.skipif(not NATIVE_VECTOR, reason="the native vector env needs Gymnasium 1.x")
 
@@ -80,11 +82,11 @@ def test_a_run_with_the_ramp_raises_the_weight_and_records_it(tmp_path):
 
     seen = []
 
-    class Spy(authority.BaseCallback):
+    class Spy(BaseCallback):
         """Reads the weight the training env steps with at each rollout (after the ramp)."""
 
         def _on_rollout_start(self):
-            native = authority.native_env(self.training_env)
+            native = schedule.native_env(self.training_env)
             seen.append((self.num_timesteps, native.config.effort_weight,
                          native._core.step_cfg.effort_weight))
 

@@ -438,22 +438,31 @@ LEARNED = ALGOS
 
 
 def best_trained(results: Any, split, empty: str = "—") -> str:
-    """The best learned agent on a test split, as "ALGO value (K seeds)".
+    """The best learned agent on a test split: "`agent` value (K seeds, kind)".
 
-    Read from benchmark ``results.json`` dictionaries (one, or a list: v0's and v1's),
-    the task whose ``test_env_id`` is the split's (``per_task``: means over training
-    seeds); ``empty`` where no learned agent ran on the split.
+    Read from benchmark ``results.json`` dictionaries (one, or a list: v0's, v1's and any
+    other run of v1's splits), the task whose ``test_env_id`` is the split's (``per_task``:
+    means over training seeds); the highest mean regular fraction over all of them wins
+    (the first listed on a tie). The kind is what the agent read in training
+    (``results.json`` → ``learned``, :func:`agents.learning.learned.kind_of`). ``empty``
+    where no learned agent ran on the split.
     """
+    from agents.learning.learned import kind_of
+
     if split.split == "train":
         return "—"
+    best = None
     for res in ([results] if isinstance(results, Mapping) else list(results or ())):
         task = next((t["name"] for t in res.get("tasks", ()) if t.get("test_env_id") == split.id), None)
         entry = (res.get("per_task") or {}).get(task)
-        rows = [(a, m) for a, m in (entry or {}).get("agents", {}).items() if a in LEARNED]
-        if rows:
-            a, m = max(rows, key=lambda r: r[1]["regular_fraction"])
-            return f"{a.upper()} {m['regular_fraction']:.2f} ({len(m['scores'])} seeds)"
-    return empty
+        for a, m in (entry or {}).get("agents", {}).items():
+            if a in LEARNED and (best is None or m["regular_fraction"] > best[1]["regular_fraction"]):
+                best = (a, m, (res.get("learned") or {}).get(a))
+    if best is None:
+        return empty
+    a, m, record = best
+    kind = f", {kind_of(record)}" if record else ""
+    return f"`{a}` {m['regular_fraction']:.2f} ({len(m['scores'])} seeds{kind})"
 
 
 def markdown(data: dict[str, Any], results: dict[str, Any] | None = None) -> str:

@@ -50,8 +50,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from stable_baselines3.common.callbacks import BaseCallback
-
+from agents.learning.schedule import SettingSchedule
 from gear_env import _validate as v
 
 #: What ``ppo-band`` reads in training (issue 27's "learned" record).
@@ -107,24 +106,12 @@ def band_factor(progress: float, *, start_factor: float = START_FACTOR,
     return float(start_factor ** (1.0 - p / narrow_share))
 
 
-def native_env(venv):
-    """The native vector env under SB3's wrappers (VecNormalize, VecMonitor, the adapter)."""
-    env = venv
-    while env is not None and not hasattr(env, "set_authority"):
-        env = getattr(env, "venv", None)
-    if env is None:
-        raise ValueError(f"`env` must wrap the native vector env (its set_authority sets the "
-                         f"band), got {type(venv).__name__}; SB3's DummyVecEnv of Gymnasium "
-                         f"0.29 has none.")
-    return env
-
-
 def task_band(config) -> dict[str, float]:
     """The band keywords of an ``EnvConfig``'s control mode and their values: the task's band."""
     return {k: float(getattr(config, k)) for k in BANDS[config.control]}
 
 
-class AuthorityCurriculum(BaseCallback):
+class AuthorityCurriculum(SettingSchedule):
     """Set the train env's band by :func:`band_factor` at the start of every rollout.
 
     Args:
@@ -139,39 +126,26 @@ class AuthorityCurriculum(BaseCallback):
 
     def __init__(self, total_timesteps: int, *, start_factor: float = START_FACTOR,
                  narrow_share: float = NARROW_SHARE, verbose: int = 0):
-        super().__init__(verbose)
-        self.total_timesteps = v.integer_at_least("total_timesteps", total_timesteps, 1)
+        super().__init__(total_timesteps, verbose)
         sched = check_schedule({"start_factor": start_factor, "narrow_share": narrow_share})
         self.start_factor, self.narrow_share = sched["start_factor"], sched["narrow_share"]
         self.task_band: dict[str, float] | None = None
-        self.history: list[tuple[int, float]] = []
-        self._native = None
 
     def factor(self) -> float:
         """The band's multiple of the task's now."""
-        return band_factor(self.num_timesteps / self.total_timesteps,
-                           start_factor=self.start_factor, narrow_share=self.narrow_share)
+        return band_factor(self.progress, start_factor=self.start_factor,
+                           narrow_share=self.narrow_share)
 
-    def _init_callback(self) -> None:
-        self._native = native_env(self.training_env)
+    value = factor
+
+    def read_env(self, native) -> None:
+        """Keep the env's band as built: the task's."""
         if self.task_band is None:  # the env as built is the task (also on a resume)
-            self.task_band = task_band(self._native.config)
+            self.task_band = task_band(native.config)
 
-    def _apply(self) -> None:
-        f = self.factor()
-        if self.history and self.history[-1][1] == f:
-            return
-        self._native.set_authority(**{k: b * f for k, b in self.task_band.items()})
-        self.history.append((int(self.num_timesteps), f))
-
-    def _on_training_start(self) -> None:
-        self._apply()
-
-    def _on_rollout_start(self) -> None:
-        self._apply()
-
-    def _on_step(self) -> bool:
-        return True
+    def apply_value(self, value: float) -> None:
+        """Set the band to ``value`` times the task's."""
+        self._native.set_authority(**{k: b * value for k, b in self.task_band.items()})
 
     def _on_training_end(self) -> None:
         # The model leaves training at the task's band (factor 1 once narrow_share is past;

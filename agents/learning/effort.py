@@ -35,9 +35,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from stable_baselines3.common.callbacks import BaseCallback
-
-from agents.learning.authority import native_env
+from agents.learning.schedule import SettingSchedule
 from gear_env import _validate as v
 
 #: The ramp's defaults: raise the weight over 50 % .. 90 % of the budget.
@@ -80,7 +78,7 @@ def ramp_weight(progress: float, *, start: float, end: float, begin: float = BEG
     return float(start + (end - start) * (p - begin) / (until - begin))
 
 
-class EffortRamp(BaseCallback):
+class EffortRamp(SettingSchedule):
     """Set the train env's effort weight by :func:`ramp_weight` at the start of every rollout.
 
     Args:
@@ -95,39 +93,26 @@ class EffortRamp(BaseCallback):
 
     def __init__(self, total_timesteps: int, *, end: float, begin: float = BEGIN,
                  until: float = UNTIL, verbose: int = 0):
-        super().__init__(verbose)
-        self.total_timesteps = v.integer_at_least("total_timesteps", total_timesteps, 1)
+        super().__init__(total_timesteps, verbose)
         spec = check_ramp({"end": end, "begin": begin, "until": until})
         self.end, self.begin, self.until = spec["end"], spec["begin"], spec["until"]
         self.start: float | None = None
-        self.history: list[tuple[int, float]] = []
-        self._native = None
 
     def weight(self) -> float:
         """The weight now."""
-        return ramp_weight(self.num_timesteps / self.total_timesteps, start=self.start,
-                           end=self.end, begin=self.begin, until=self.until)
+        return ramp_weight(self.progress, start=self.start, end=self.end, begin=self.begin,
+                           until=self.until)
 
-    def _init_callback(self) -> None:
-        self._native = native_env(self.training_env)
+    value = weight
+
+    def read_env(self, native) -> None:
+        """Keep the env's effort weight as built: the ramp's start."""
         if self.start is None:  # the env as built (on a resume too: the run's env_kwargs)
-            self.start = float(self._native.config.effort_weight)
+            self.start = float(native.config.effort_weight)
 
-    def _apply(self) -> None:
-        w = self.weight()
-        if self.history and self.history[-1][1] == w:
-            return
-        self._native.set_effort_weight(w)
-        self.history.append((int(self.num_timesteps), w))
-
-    def _on_training_start(self) -> None:
-        self._apply()
-
-    def _on_rollout_start(self) -> None:
-        self._apply()
-
-    def _on_step(self) -> bool:
-        return True
+    def apply_value(self, value: float) -> None:
+        """Set the effort weight to ``value``."""
+        self._native.set_effort_weight(value)
 
 
 def record(spec: Mapping[str, float], start: float) -> dict[str, Any]:

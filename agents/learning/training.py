@@ -401,21 +401,21 @@ def train(
     curriculum = None
     if meta["authority"] is not None:
         # optional (the `train` extra): the curriculum is an SB3 callback
-        from agents.learning import authority
+        from agents.learning import authority, schedule
 
         spec = authority.check_schedule(meta["authority"])
         cb = authority.AuthorityCurriculum(total, **spec)
         callbacks.append(cb)
         # The task's band, as the train env was built: the run's env_kwargs keep it, so the
         # model is deployed there (agents.evaluate.MODEL_KEYS).
-        curriculum = authority.record(spec, authority.task_band(authority.native_env(env).config))
+        curriculum = authority.record(spec, authority.task_band(schedule.native_env(env).config))
     if meta["effort_ramp"] is not None:
         # optional (the `train` extra): the ramp is an SB3 callback
-        from agents.learning import authority, effort
+        from agents.learning import effort, schedule
 
         spec = effort.check_ramp(meta["effort_ramp"])
         callbacks.append(effort.EffortRamp(total, **spec))
-        start = authority.native_env(env).config.effort_weight
+        start = schedule.native_env(env).config.effort_weight
         curriculum = {**(curriculum or {}), **effort.record(spec, start)}
     # Written now too, so that checkpoints can be evaluated while training runs.
     _write_config(out, _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta,
