@@ -54,6 +54,7 @@ from agents.benchmark import feasibility as fz
 from agents.controllers import CONTROLLER_READS, EnvInfo, make_controller
 from agents.envs import ALGOS
 from agents.evaluate import evaluate, parse_agent
+from agents.learning.learned import kind_of
 from gear_env import _validate as v
 from gear_env import suite
 from gear_env.parallel import atomic_write_bytes
@@ -447,8 +448,6 @@ def best_trained(results: Any, split, empty: str = "—") -> str:
     (``results.json`` → ``learned``, :func:`agents.learning.learned.kind_of`). ``empty``
     where no learned agent ran on the split.
     """
-    from agents.learning.learned import kind_of
-
     if split.split == "train":
         return "—"
     best = None
