@@ -16,6 +16,10 @@ from typing import Any
 import gymnasium as gym
 
 DEFAULT_ENV_ID = "gear_env/HelicalGear-v0"
+#: train.py's default agent (issue 27 item 6): SAC from scratch on the observation-only
+#: reward="return", the one learned agent that holds suite v1's orbits
+#: (docs/results/from-scratch.md); one entry serves every split.
+DEFAULT_ALGO = "sac-obs"
 #: Training methods on top of the SB3 algorithms (agents.learning.learned names each one's
 #: algorithm, teacher and training reads): imitation of ogy-delay (BC, DAgger), RLPD-style
 #: SAC with its demonstrations, and DAgger distillation of lqr.

@@ -67,3 +67,19 @@ def test_benchmark_runs_the_named_methods_as_learned_agents(tmp_path):
     assert all(s["budget"] == 1000 and s["train_env_id"] == "gear_env/Fixed-train-small-v1"
                for s in learned.values())
     assert default_budget("ogy-delay+ppo") == 1_000_000 and default_budget("sac-obs") == 200_000
+
+
+def test_train_py_trains_sac_obs_by_default(tmp_path):
+    """Issue 27 item 6: the learned agent that holds suite v1 is train.py's default."""
+    import yaml
+
+    from agents.envs import DEFAULT_ALGO
+    from agents.teaching import main
+
+    assert DEFAULT_ALGO == "sac-obs"
+    out = tmp_path / "default"
+    assert main(["--env-kwargs", "warmup_periods=20", "steps_per_period=32", "--timesteps", "256",
+                 "--n-envs", "4", "--out", str(out), "--no-progress", "--no-tensorboard"]) == 0
+    cfg = yaml.safe_load((out / "config.yml").read_text())
+    assert cfg["algo"] == "sac-obs" and cfg["env_kwargs"]["reward"] == "return"
+    assert cfg["learned"] == {"training_reads": "observation", "teacher": None, "hybrid": False}

@@ -188,12 +188,19 @@ def test_v1_baselines_need_the_v1_block(tmp_path, capsys):
     assert "--v1-from" in err and len(err.strip().splitlines()) == 1
 
 
+#: The benchmark results the suite tables' "best trained" column reads, in this order
+#: (docs/TRAINING.md's command).
+RESULTS_FILES = ("v0/results.json", "results.json", "from-scratch/results.json",
+                 "from-scratch-td3/results.json")
+
+
 def test_the_docs_show_the_shipped_v1_tables():
     root = Path(__file__).resolve().parents[1]
     data = suite.references()
-    # The best-trained column is the published benchmark's (v1 and, for v0, the earlier run).
+    # The best-trained column is the published benchmarks' best: v1's, v0's (the earlier
+    # run) and the from-scratch runs of issue 27 (docs/results/from-scratch*.md).
     results = [json.loads((root / "docs" / "results" / f).read_text())
-               for f in ("v0/results.json", "results.json")]
+               for f in RESULTS_FILES]
     table = sr.markdown_v1(data, results).split("\n\n")[0]
     assert "not trained yet" not in table
     for doc in ("README.md", "docs/SUITE.md"):

@@ -43,6 +43,7 @@ import yaml
 from agents.envs import (
     ALGO_EXTRAS,
     ALGOS,
+    DEFAULT_ALGO,
     DEFAULT_ENV_ID,
     RL_METHODS,
     TRAIN_EVAL_SEED_OFFSET,
@@ -540,7 +541,9 @@ def main(argv: list[str] | None = None, *, train_fn=None) -> int:
         description="Train an SB3 agent on gear_env/HelicalGear-v0 with the hyperparameters "
         "of agents/learning/hyperparams/<algo>.yml.",
     )
-    parser.add_argument("--algo", required=True, help=f"one of {', '.join(ALGOS)}")
+    parser.add_argument("--algo", default=DEFAULT_ALGO,
+                        help=f"one of {', '.join(ALGOS)} (default {DEFAULT_ALGO}: SAC from scratch "
+                             "on the observation-only reward, the best learned agent on suite v1)")
     parser.add_argument("--env", default=DEFAULT_ENV_ID, help="Gymnasium env id")
     parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
                         help="env constructor keywords, e.g. omega0=1.2 control=damping")
