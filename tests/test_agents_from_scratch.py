@@ -67,6 +67,8 @@ def test_benchmark_runs_the_named_methods_as_learned_agents(tmp_path):
     assert all(s["budget"] == 1000 and s["train_env_id"] == "gear_env/Fixed-train-small-v1"
                for s in learned.values())
     assert default_budget("ogy-delay+ppo") == 1_000_000 and default_budget("sac-obs") == 200_000
+    # a yml with suite entries only (the imitation agents') gives its first entry's budget
+    assert default_budget("dagger-lqr") == 16384 and default_budget("bc-ogy") == 8192
 
 
 def test_train_py_trains_sac_obs_by_default(tmp_path):

@@ -22,13 +22,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from agents.benchmark.curves import checkpoints, curve_callback, log_budgets
 from agents.benchmark.suite_reference import DELAYED_FEEDBACK, V1_BASELINES
 from agents.controllers import EnvInfo, make_controller
 from agents.envs import ALGOS, DEFAULT_ENV_ID, HELD_OUT_SEED, make_env
 from agents.evaluate import TUNED_ON_TRAIN, SB3Agent, evaluate, parse_agent
-from agents.learning.zoo import load_hyperparams
+from agents.learning.zoo import HYPERPARAMS_DIR, load_hyperparams
 from agents.teaching import train_agent
 from gear_env import _validate as v
 from gear_env import suite
@@ -202,9 +203,19 @@ def suite_tasks(episodes: int = DEFAULT_EPISODES, version: int = DEFAULT_VERSION
     return tasks
 
 
-def default_budget(algo: str, env_id: str = DEFAULT_ENV_ID) -> int:
-    """``n_timesteps`` of ``agents/learning/hyperparams/<algo>.yml`` for ``env_id``."""
-    return int(float(load_hyperparams(algo, env_id)["n_timesteps"]))
+def default_budget(algo: str, env_id: str | None = None) -> int:
+    """``n_timesteps`` of ``agents/learning/hyperparams/<algo>.yml`` for ``env_id``.
+
+    Without ``env_id``: the entry of ``gear_env/HelicalGear-v0``, or, for a yml that has
+    only suite entries (the imitation agents'), the first of them (one entry serves the
+    suite, so they share the budget).
+    """
+    if env_id is not None:
+        return int(float(load_hyperparams(algo, env_id)["n_timesteps"]))
+    with open(HYPERPARAMS_DIR / f"{algo}.yml") as fh:
+        ids = list(yaml.safe_load(fh) or {})
+    first = DEFAULT_ENV_ID if DEFAULT_ENV_ID in ids or not ids else ids[0]
+    return int(float(load_hyperparams(algo, first)["n_timesteps"]))
 
 
 def parse_budget(text: str | None) -> dict[str, int]:
