@@ -191,7 +191,7 @@ def test_v1_baselines_need_the_v1_block(tmp_path, capsys):
 #: The benchmark results the suite tables' "best trained" column reads, in this order
 #: (docs/TRAINING.md's command).
 RESULTS_FILES = ("v0/results.json", "results.json", "from-scratch/results.json",
-                 "from-scratch-td3/results.json")
+                 "from-scratch-td3/results.json", "sensing-teacher/results.json")
 
 
 def test_the_docs_show_the_shipped_v1_tables():
