@@ -181,6 +181,12 @@ class EnvState(BatchStateFields):
                 )
 
 
+#: The config fields a running env may change (CoreAccess's setters) and their name in
+#: the step core's StepConfig.
+_STEP_FIELDS = {"max_detuning": "max_det", "max_damping": "max_damp",
+                "effort_weight": "effort_weight"}
+
+
 class CoreAccess:
     """What the single and the vector env expose of their :class:`Core` (``self._core``)."""
 
@@ -222,15 +228,7 @@ class CoreAccess:
                                                  MAX_DETUNING_MAX)
         if max_damping is not None:
             changes["max_damping"] = v.in_range("max_damping", max_damping, 0.0, MAX_DAMPING_MAX)
-        if not changes:
-            return
-        core = self._core
-        cfg = dataclasses.replace(core.cfg, **changes)
-        # The config and the step core's copy of the band stay one: controllers read the
-        # first (EnvInfo), the step the second.
-        core.cfg = self.config = cfg
-        core.step_cfg = core.step_cfg._replace(max_det=cfg.max_detuning,
-                                               max_damp=cfg.max_damping)
+        self._retune(**changes)
 
     def set_effort_weight(self, weight: float) -> None:
         """Change the reward's effort weight from the next step on.
@@ -244,10 +242,18 @@ class CoreAccess:
         Args:
             weight: The weight, a finite number >= 0.
         """
-        w = v.nonnegative("effort_weight", weight)
+        self._retune(effort_weight=v.nonnegative("effort_weight", weight))
+
+    def _retune(self, **changes: float) -> None:
+        """Replace validated config fields in the config and the step core's copy together.
+
+        Controllers read the first (EnvInfo), the step the second, so they stay one.
+        """
+        if not changes:
+            return
         core = self._core
-        core.cfg = self.config = dataclasses.replace(core.cfg, effort_weight=w)
-        core.step_cfg = core.step_cfg._replace(effort_weight=w)
+        core.cfg = self.config = dataclasses.replace(core.cfg, **changes)
+        core.step_cfg = core.step_cfg._replace(**{_STEP_FIELDS[k]: x for k, x in changes.items()})
 
     def get_state(self) -> EnvState:
         """A deep copy of everything that fixes the future of the env's episodes.
