@@ -105,3 +105,28 @@ def test_a_run_with_the_ramp_raises_the_weight_and_records_it(tmp_path):
     assert cfg["curriculum"]["effort_ramp"] == {"schedule": "constant, linear, then constant",
                                                 "start": 0.01, **ramp}
     assert cfg["learned"] == {"training_reads": "observation", "teacher": None, "hybrid": False}
+
+
+@needs_native
+def test_the_ramp_resumes_at_the_weight_of_the_steps_done(tmp_path):
+    """A resumed run starts from the env's own weight and is at the checkpoint's progress."""
+    from agents.learning.training import train
+
+    ramp = {"end": 0.1, "begin": 0.0, "until": 1.0}
+    common = dict(env_id=ENV, env_kwargs=CHEAP, out=tmp_path / "ramp", n_envs=4, seed=0,
+                  hyperparams={**TINY, "effort_ramp": ramp}, progress_bar=False,
+                  tensorboard=False, eval_freq=10**9, save_freq=256)
+    train("ppo-obs", timesteps=512, **common)
+    seen = []
+
+    class Spy(BaseCallback):
+        def _on_rollout_start(self):
+            seen.append((self.num_timesteps,
+                         schedule.native_env(self.training_env).config.effort_weight))
+
+        def _on_step(self):
+            return True
+
+    res = train("ppo-obs", timesteps=1024, resume=True, extra_callbacks=[Spy()], **common)
+    assert res.resumed_from is not None and seen[0][0] == 512
+    assert seen[0][1] == pytest.approx(effort.ramp_weight(512 / 1024, start=0.01, **ramp))
