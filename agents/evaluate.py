@@ -66,6 +66,8 @@ MODEL_KEYS = ("control", "history", "periods_per_step", "steps_per_period", "max
 
 # Observation-only baselines that tune on the train split of the env they are given.
 TUNED_ON_TRAIN = ("best-constant", "ogy-delay")
+#: The controllers that take ``--agent-kwargs`` (their keyword options).
+OPTION_AGENTS = (*TUNED_ON_TRAIN, "extremum-seeking", "lqr-ekf")
 
 
 
@@ -234,7 +236,7 @@ def parse_agent(spec: str, env, **options):
     if spec in PRIVILEGED_NAMES or spec in TUNED_ON_TRAIN:
         # privileged: reads the env's true 14-state; tuned: runs the env's train split
         return make_controller(spec, info, env=env, **options)
-    if spec == "extremum-seeking":
+    if spec in OPTION_AGENTS:
         return make_controller(spec, info, **options)
     allowed = {"random": ("seed",), "delayed-feedback": ("gain", "delay")}.get(spec, ())
     return make_controller(spec, info, **{k: x for k, x in options.items() if k in allowed})
@@ -322,7 +324,7 @@ def build_parser():
     p.add_argument("--gain", type=float, default=None, help="delayed-feedback gain K")
     p.add_argument("--delay", type=int, default=None, help="delayed-feedback delay p")
     p.add_argument("--agent-kwargs", nargs="*", default=[], metavar="KEY=VALUE",
-                   help="options of best-constant, ogy-delay or extremum-seeking, e.g. "
+                   help="options of best-constant, ogy-delay, extremum-seeking or lqr-ekf, e.g. "
                         "grid=11 episodes=3 (Python literals or plain strings)")
     p.add_argument("--stochastic", action="store_true",
                    help="sample SB3 actions instead of the deterministic policy")
@@ -358,9 +360,9 @@ def main(argv: list[str] | None = None) -> int:
         env = make_env(args.env, env_kwargs)
         options = {k: getattr(args, k) for k in ("gain", "delay") if getattr(args, k) is not None}
         if args.agent_kwargs:
-            if args.agent not in (*TUNED_ON_TRAIN, "extremum-seeking"):
-                raise ValueError(f"`--agent-kwargs` applies to {', '.join(TUNED_ON_TRAIN)} and "
-                                 f"extremum-seeking, got agent {args.agent!r}.")
+            if args.agent not in OPTION_AGENTS:
+                raise ValueError(f"`--agent-kwargs` applies to {', '.join(OPTION_AGENTS)}, got "
+                                 f"agent {args.agent!r}.")
             try:
                 options.update(parse_env_kwargs(args.agent_kwargs))
             except ValueError:

@@ -19,7 +19,8 @@ import argparse
 import json
 import os
 import sys
-import time
+
+from _results import score_cell, table
 
 PLANT = "gear_env/Plant-test-v0"
 # label: (env id, env keywords)
@@ -50,29 +51,6 @@ def _agent(spec: str, env):
     return spec
 
 
-def _write(path: str, data: dict) -> None:
-    tmp = f"{path}.tmp"
-    with open(tmp, "w") as fh:
-        json.dump(data, fh, indent=1)
-    os.replace(tmp, path)
-
-
-def table(data: dict) -> str:
-    """The results as a Markdown table: regular fraction (mean effort) per config and agent."""
-    cfgs, agents = [], []
-    for c in data["cells"].values():
-        cfgs += [c["config"]] if c["config"] not in cfgs else []
-        agents += [c["agent"]] if c["agent"] not in agents else []
-    lines = ["| config | " + " | ".join(agents) + " |", "|---" * (len(agents) + 1) + "|"]
-    for cf in cfgs:
-        row = []
-        for a in agents:
-            c = data["cells"].get(f"{cf} | {a}")
-            row.append("–" if c is None else f"{c['regular_fraction']:.2f} ({c['mean_effort']:.3f})")
-        lines.append(f"| {cf} | " + " | ".join(row) + " |")
-    return "\n".join(lines)
-
-
 def main(argv=None) -> int:
     """Entry point."""
     p = argparse.ArgumentParser(prog="python benchmarks/ceilings_plant.py",
@@ -92,10 +70,7 @@ def main(argv=None) -> int:
         print(table(data))
         return 0
 
-    import gymnasium as gym
-
     import gear_env  # noqa: F401  (registers the ids)
-    from agents.evaluate import evaluate
     from gear_env import suite
 
     seed = suite.get(ENV_ID).eval_seed  # TEST_SEED, the eval seed of every test split
@@ -111,17 +86,8 @@ def main(argv=None) -> int:
             key = f"{label} | {agent}"
             if key in data["cells"]:
                 continue
-            t0 = time.perf_counter()
-            env = gym.make(env_id, **kw)
-            res = evaluate(_agent(agent, env), env=env, episodes=args.episodes, seed=seed)
-            cell = {"config": label, "env_id": env_id, "env_kwargs": kw, "agent": agent,
-                    "regular_fraction": res.regular_fraction,
-                    "mean_lyapunov": res.mean_lyapunov, "mean_effort": res.mean_effort,
-                    "describe": dict(res.agent), "seconds": time.perf_counter() - t0}
-            data["cells"][key] = cell
-            _write(args.out, data)
-            print(f"{label:<52} {agent:<14} regular {res.regular_fraction:.2f}  "
-                  f"effort {res.mean_effort:.3f}  ({cell['seconds']:.0f} s)", flush=True)
+            score_cell(data, args.out, label, env_id, kw, agent,
+                       lambda env, spec=agent: _agent(spec, env), width=52)
     return 0
 
 

@@ -85,3 +85,24 @@ def test_train_py_trains_sac_obs_by_default(tmp_path):
     cfg = yaml.safe_load((out / "config.yml").read_text())
     assert cfg["algo"] == "sac-obs" and cfg["env_kwargs"]["reward"] == "return"
     assert cfg["learned"] == {"training_reads": "observation", "teacher": None, "hybrid": False}
+
+
+def test_frame_stack_gives_the_policy_memory_of_the_last_k_observations(tmp_path):
+    # rl-zoo3's frame_stack key: VecFrameStack in training; SB3Agent stacks the same way
+    kw = {**CHEAP, "observe": "x13", "sensor_noise": 0.02}
+    res = train("sac-obs", env_id=ENV, env_kwargs=kw, out=tmp_path / "fs", timesteps=128,
+                n_envs=4, seed=0, hyperparams={**TINY["sac-obs"], "frame_stack": 3},
+                progress_bar=False, tensorboard=False, eval_freq=10**9, save_freq=10**9)
+    agent = SB3Agent(res.out)
+    assert agent.config["frame_stack"] == 3
+    env = make_env(ENV, {**kw, "reward": "return"})
+    obs, _ = env.reset(seed=1_000_000)
+    assert agent.model.observation_space.shape == (3 * obs.shape[0],)
+    a, _ = agent.predict(obs)
+    assert a.shape == (1,) and np.all(np.abs(a) <= 1.0)
+    # zeros before the first observation, the newest last (VecFrameStack's layout)
+    assert np.all(agent.frames[: 2 * obs.shape[0]] == 0.0)
+    np.testing.assert_array_equal(agent.frames[2 * obs.shape[0]:], obs.astype(np.float32))
+    with pytest.raises(ValueError, match="`frame_stack` must be an integer >= 1"):
+        train("sac-obs", env_id=ENV, env_kwargs=kw, out=tmp_path / "bad", timesteps=8,
+              n_envs=1, hyperparams={"frame_stack": 0}, progress_bar=False, tensorboard=False)

@@ -52,13 +52,16 @@ def test_train_lqr_reads_its_own_env_and_holds_a_noise_free_episode_near_the_orb
     twin = agent.for_twin(twin_env)
     assert twin.u is twin_env.unwrapped and agent.u is env.unwrapped
     dist = []
-    for _ in range(256):
+    for _ in range(512):  # two episodes' worth of steps: the transient's length is chaotic
         a, _ = agent.predict(env.unwrapped.get_state().obs[0])
         dist.append(d.action(env.unwrapped.state)[0])
         env.step(a)
-    # Measured: captured near step 118 at ω0 = 1.2, 1 %, variance 0 (see docs/SUITE.md).
-    # (the float32 action leaves a residual of ~2e-5)
-    assert max(dist[-20:]) < 1e-3 and min(dist[:20]) > 0.01
+    # Measured at ω0 = 1.2, 1 %, variance 0 (see docs/SUITE.md): captured near step 118
+    # with numba 0.61, near step 252 with numba 0.68.1 / numpy 2.4.6 (the chaotic
+    # transient before capture amplifies the last bits of the design); once captured the
+    # float32 action leaves a residual of ~2e-5.
+    far = [k for k, x in enumerate(dist) if x >= 1e-3]
+    assert min(dist[:20]) > 0.01 and far[-1] < 400 and max(dist[-64:]) < 1e-3
     with pytest.raises(ValueError, match="^`env` must have control='frequency'"):
         TrainLQR(EnvInfo.from_env(gym.make(gear_env.TWO_STAGE_ID, control="damping")), env=env)
 

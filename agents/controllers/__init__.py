@@ -39,6 +39,9 @@ name                      reads                 what it does
                                                 nominal model's unstable orbit
 ``oracle``                model+true state+     periodic LQR designed per episode on the
                           true plant            episode's true drawn plant and ω0
+``lqr-ekf``               model                 ``lqr``'s law on an extended-Kalman-filter
+                                                estimate of the 14-state from the
+                                                observed x13 (the model's LQG)
 ========================  ====================  =========================================
 
 The package is split by what a controller reads (``reads``, one of ``READS``; the
@@ -62,6 +65,7 @@ from agents.controllers.best_constant import BestConstant
 from agents.controllers.ceilings import CLASSES as CEILINGS
 from agents.controllers.ceilings import LQR, PlantOracle, SaturatedOGY
 from agents.controllers.extremum_seeking import ExtremumSeeking
+from agents.controllers.lqr_ekf import EKFLQR
 from agents.controllers.observation import (
     ConstantController,
     DelayedFeedback,
@@ -97,6 +101,7 @@ REGISTRY: dict[str, type[Controller]] = {
     "extremum-seeking": ExtremumSeeking,
     "ogy": OGY,
     **CEILINGS,  # the privileged ceilings: ogy-saturated, lqr, oracle
+    "lqr-ekf": EKFLQR,  # lqr's law on a Kalman estimate from the observed x13 (model only)
 }
 CONTROLLER_NAMES = tuple(REGISTRY)
 #: The controllers that read the env's true state each step (built with ``env=``).
@@ -106,7 +111,7 @@ CONTROLLER_READS = {name: cls.reads for name, cls in REGISTRY.items()}
 
 __all__ = [
     "BestConstant", "CONTROLLER_NAMES", "CONTROLLER_READS", "ConstantController", "Controller",
-    "DelayedFeedback", "EnvInfo", "ExtremumSeeking", "LQR", "MaxDamping", "NoControl", "OGY",
+    "DelayedFeedback", "EKFLQR", "EnvInfo", "ExtremumSeeking", "LQR", "MaxDamping", "NoControl", "OGY",
     "OGYDelay", "OGYDesign", "OGY_PERIODS", "OGY_RADIUS", "PRIVILEGED_NAMES", "PlantOracle",
     "READS", "REGISTRY", "RandomController", "SaturatedOGY", "StaticDetuning", "clear_ogy_cache",
     "clear_static_cache", "make_controller", "ogy_design", "reads_of", "static_design",

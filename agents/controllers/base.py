@@ -49,6 +49,9 @@ class EnvInfo:
         warmup_periods: Uncontrolled periods before the first observation.
         episode_steps: Steps per episode (TimeLimit).
         params: The env's ``ModelParams``.
+        sensor_noise: Standard deviation of the x13 sensor's noise (observe="x13"; half-
+            backlash units), part of the sensor's specification; 0 for a clean sensor.
+        rate_limit: The actuator's largest |Δa| per step, or None.
     """
 
     control: str
@@ -71,6 +74,8 @@ class EnvInfo:
     warmup_periods: int
     episode_steps: int
     params: Any
+    sensor_noise: float = 0.0
+    rate_limit: float | None = None
 
     @classmethod
     def from_env(cls, env) -> EnvInfo:
@@ -110,6 +115,8 @@ class EnvInfo:
             warmup_periods=int(cfg.warmup_periods),
             episode_steps=int(steps),
             params=cfg.params(),
+            sensor_noise=float(getattr(cfg, "sensor_noise", 0.0)) if x13_only else 0.0,
+            rate_limit=getattr(cfg, "rate_limit", None),
         )
 
     def x13(self, obs: np.ndarray) -> np.ndarray:

@@ -310,7 +310,7 @@ def train(
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 
     # optional (the `train` extra): SB3 loads only when training
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
     check_env_id(env_id)
     seed = v.integer_at_least("seed", seed, 0)
@@ -354,6 +354,11 @@ def train(
     # VecMonitor outside the reward wrapper: episode returns (and EvalCallback's curve and
     # best model) are those of the training objective.
     env, eval_env = VecMonitor(env), VecMonitor(eval_env)
+    if meta["frame_stack"] > 1:
+        # Memory: the last k observations, stacked before VecNormalize, as
+        # agents.evaluate.SB3Agent stacks the raw observations and then normalises them.
+        env = VecFrameStack(env, meta["frame_stack"])
+        eval_env = VecFrameStack(eval_env, meta["frame_stack"])
     if meta["normalize"] is not None:
         env = VecNormalize(env, **meta["normalize"])
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
@@ -485,6 +490,7 @@ def _config(algo, env_id, env_kwargs, seed, n_envs, total, raw, meta, model, tra
         "num_timesteps": int(model.num_timesteps),
         "hyperparams": {k: val for k, val in raw.items() if k != "env_kwargs"},
         "normalize": meta["normalize"] is not None,
+        "frame_stack": meta["frame_stack"],  # agents.evaluate.SB3Agent stacks as many
         "train_seconds": None if train_seconds is None else round(train_seconds, 2),
         "resumed_from": str(resumed_from) if resumed_from else None,
         "learned": learned_record(algo, env_kwargs),  # what it read in training (issue 27)

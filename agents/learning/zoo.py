@@ -43,6 +43,7 @@ _META_KEYS = (
     "rlpd",  # rlpd-ogy's demonstrations (agents.teaching.rlpd)
     "authority",  # ppo-band's authority curriculum (agents.learning.authority)
     "effort_ramp",  # the effort ramp (agents.learning.effort)
+    "frame_stack",  # rl-zoo3's own key: the policy reads the last k observations
 )
 
 
@@ -141,8 +142,8 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         ``(model_kwargs, meta)`` where meta has ``n_timesteps``, ``n_envs``, ``policy``,
         ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
         ``eval_freq``, ``eval_episodes``, ``save_freq``, ``vec_env_wrapper`` and
-        ``authority`` (the authority curriculum's schedule, or None) and ``effort_ramp``
-        (the effort ramp's, or None).
+        ``authority`` (the authority curriculum's schedule, or None), ``effort_ramp``
+        (the effort ramp's, or None) and ``frame_stack`` (observations stacked, 1 = none).
     """
     # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
@@ -162,6 +163,8 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
     meta["authority"] = raw.get("authority")
     # The effort ramp's (agents.learning.effort.check_ramp reads it).
     meta["effort_ramp"] = raw.get("effort_ramp")
+    # rl-zoo3's frame_stack: SB3's VecFrameStack of the last k observations (memory).
+    meta["frame_stack"] = v.integer_at_least("frame_stack", raw.get("frame_stack", 1), 1)
     norm = raw.get("normalize", False)
     if isinstance(norm, str):
         norm = _eval_python("normalize", norm)

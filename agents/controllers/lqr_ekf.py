@@ -1,0 +1,162 @@
+"""``lqr-ekf``: periodic LQR on an extended-Kalman-filter estimate of the 14-state.
+
+Reads: the model and the observation (``reads = "model"``), never the env's state.
+
+``lqr`` (:class:`agents.controllers.ceilings.LQR`) reads the true 14-state. On a split
+that observes only a noisy x13 (Sensing) that ceiling says nothing about what the
+observation allows. This controller is the model-based answer to that question, the
+separation principle's LQG: the same orbit and gains as ``lqr``, applied to the state
+estimate of an extended Kalman filter that is fed only what the observation holds.
+
+Each step, with x̂ and P the estimate and its covariance:
+
+1. **Predict** over the mesh period just run: x̂ ← F(x̂; Ω), P ← A P Aᵀ + q b_Ω b_Ωᵀ, with
+   Ω = ω0 (1 + max_detuning a) and Δξ = max_damping (a + 1)/2 for the action a the env
+   applied (the observation's last action, after any rate limit), and F, A = ∂F/∂x, b_Ω = ∂F/∂Ω from
+   :func:`gear_env.analysis.upo.map_jacobian` (the kernel's map); q is the variance of
+   the mesh-frequency noise Δω (the env's, as the model-based controllers design for).
+2. **Update** with the newest x13 reading y of the observation: the scalar Kalman gain
+   k = P e₁₃ / (P₁₃,₁₃ + σ²), x̂ ← x̂ + k (y − x̂₁₃), P ← (I − k e₁₃ᵀ) P (I − k e₁₃ᵀ)ᵀ + σ² k kᵀ
+   (Joseph form), σ the sensor's noise (``EnvInfo.sensor_noise``, its specification).
+3. **Control**: ``lqr``'s law on x̂ (a = clip(K_i (x̂ − x*_i)) inside the radius).
+
+The filter starts each episode at the mean of the uncontrolled attractor at ω0 with its
+covariance (a noise-free run of the model after the env's warm-up, cached per ω0): the
+prior of an observer that knows the model but not the episode. With a clean sensor and
+the full observation it still reads only x13, so it is never better informed than an
+agent.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+
+from agents.controllers.base import EnvInfo
+from agents.controllers.ceilings import LQR
+from agents.controllers.privileged import OGY_PERIODS, OGY_RADIUS
+from gear_env import _validate as v
+
+#: Index of x13 (the transmission error x_n) in the 14-state.
+X13 = 12
+#: Periods of the uncontrolled run whose mean and covariance are the filter's prior.
+PRIOR_POINTS = 2000
+
+_PRIOR_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def attractor_prior(info: EnvInfo, omega0: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(mean, covariance)`` of the uncontrolled, noise-free attractor at ``omega0``."""
+    from gear_env import dynamics as dyn  # keeps `import agents` light: this loads numba
+
+    key = (info.params, round(float(omega0), 6), info.steps_per_period, info.warmup_periods)
+    if key not in _PRIOR_CACHE:
+        pts = dyn.period_map(np.zeros(dyn.N_STATE),
+                             np.full(info.warmup_periods + PRIOR_POINTS, float(omega0)),
+                             params=info.params, steps_per_period=info.steps_per_period,
+                             record=PRIOR_POINTS)
+        _PRIOR_CACHE[key] = (pts.mean(axis=0), np.cov(pts.T))
+    return _PRIOR_CACHE[key]
+
+
+class EKFLQR(LQR):
+    """Periodic LQR (``lqr``'s orbit and gains) on an EKF estimate from the observed x13.
+
+    Reads: the model and the observation (``reads = "model"``); the env's state never.
+
+    Args:
+        info: The env (its sensor noise, band and model).
+        env: Unused (accepted as the other model-based controllers' signature is); the
+            filter never reads the env's state.
+        radius: Neighbourhood radius of the LQR law (``OGY_RADIUS``).
+        periods: Periods tried for the orbit, lowest first.
+        weight: The LQR action weight.
+        sensor_noise: The σ the filter assumes; default the env's (``info.sensor_noise``).
+            A clean sensor (σ = 0) gets a floor of 1e-6.
+    """
+
+    name = "lqr-ekf"
+    reads = "model"
+
+    def __init__(self, info: EnvInfo, *, env=None, radius: float = OGY_RADIUS,
+                 periods=OGY_PERIODS, weight: float = 1.0, sensor_noise: float | None = None):
+        super().__init__(info, state_fn=self._estimate, radius=radius, periods=periods,
+                         weight=weight)
+        sigma = info.sensor_noise if sensor_noise is None else v.nonnegative(
+            "sensor_noise", sensor_noise)
+        self.sensor_noise = float(sigma)
+        self._r = max(self.sensor_noise, 1e-6) ** 2
+        self._q = info.fixed_variance()
+        self._a_index = info.omega0_index - info.action_dim  # the last applied action
+        self.xhat: np.ndarray | None = None
+        self.cov: np.ndarray | None = None
+
+    def _estimate(self) -> np.ndarray:
+        return self.xhat
+
+    def on_reset(self, reset_info) -> None:
+        """A new episode: the filter restarts from the attractor prior (the info is not read)."""
+        self.xhat = self.cov = None
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start a new evaluation: counters to zero, the filter to its prior."""
+        super().reset(seed)
+        self.xhat = self.cov = None
+
+    def for_twin(self, env) -> EKFLQR:
+        """An independent copy (its own filter) for the judge's twin env."""
+        fn, self.state_fn = self.state_fn, None  # bound to this instance: not copied
+        try:
+            twin = copy.deepcopy(self)
+        finally:
+            self.state_fn = fn
+        twin.state_fn = twin._estimate
+        twin._lqr = self._lqr
+        return twin
+
+    def _filter(self, obs: np.ndarray) -> None:
+        from gear_env.analysis import upo  # keeps `import agents` light: this loads numba
+
+        omega0 = float(self.info.omega0_of(obs)[0])
+        y = float(self.info.x13(obs)[0, -1])
+        if self.xhat is None:
+            mean, cov = attractor_prior(self.info, omega0)
+            self.xhat, self.cov = mean.copy(), cov.copy()
+        else:
+            a = obs[0, self._a_index:self._a_index + self.info.action_dim]
+            fi, di = self.info.freq_index, self.info.damp_index
+            omega = omega0 * (1.0 + self.info.max_detuning * float(a[fi])) if fi is not None \
+                else omega0
+            dxi = 0.5 * self.info.max_damping * (float(a[di]) + 1.0) if di is not None else 0.0
+            fx, jac, b_om, _ = upo.map_jacobian(
+                self.xhat, omega, params=self.info.params,
+                steps_per_period=self.info.steps_per_period, delta_xi=max(dxi, 0.0))
+            if not np.all(np.isfinite(fx)):  # a diverged estimate: back to the prior
+                mean, cov = attractor_prior(self.info, omega0)
+                self.xhat, self.cov = mean.copy(), cov.copy()
+            else:
+                self.xhat = fx
+                self.cov = jac @ self.cov @ jac.T + self._q * np.outer(b_om, b_om)
+        p = self.cov
+        gain = p[:, X13] / (p[X13, X13] + self._r)
+        self.xhat = self.xhat + gain * (y - self.xhat[X13])
+        ikh = np.eye(p.shape[0])
+        ikh[:, X13] -= gain
+        p = ikh @ p @ ikh.T + self._r * np.outer(gain, gain)
+        self.cov = 0.5 * (p + p.T)
+
+    def _act(self, obs):
+        if obs.shape[0] != 1:
+            raise ValueError(f"`observation` must be one env's for agent 'lqr-ekf' (one filter), "
+                             f"got a batch of {obs.shape[0]}.")
+        self._filter(obs)
+        return super()._act(obs)
+
+    def describe(self):
+        """Settings for the results page."""
+        return {**super().describe(), "sensor_noise": self.sensor_noise,
+                "prior_points": PRIOR_POINTS,
+                "estimate_spread": (None if self.cov is None
+                                    else float(math.sqrt(max(np.trace(self.cov), 0.0))))}

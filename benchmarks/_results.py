@@ -1,0 +1,60 @@
+"""What the results scripts share: the atomic write and the Markdown table of their cells."""
+
+from __future__ import annotations
+
+import json
+import os
+
+
+def write_atomic(path: str, data: dict) -> None:
+    """Write ``data`` as JSON to ``path`` through a temporary file (a kill leaves the old one)."""
+    tmp = f"{path}.tmp"
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=1)
+    os.replace(tmp, path)
+
+
+def table(data: dict) -> str:
+    """The results as a Markdown table: regular fraction (mean effort) per config and agent."""
+    cfgs, agents = [], []
+    for c in data["cells"].values():
+        cfgs += [c["config"]] if c["config"] not in cfgs else []
+        agents += [c["agent"]] if c["agent"] not in agents else []
+    lines = ["| config | " + " | ".join(agents) + " |", "|---" * (len(agents) + 1) + "|"]
+    for cf in cfgs:
+        row = []
+        for a in agents:
+            c = data["cells"].get(f"{cf} | {a}")
+            row.append("–" if c is None else f"{c['regular_fraction']:.2f} ({c['mean_effort']:.3f})")
+        lines.append(f"| {cf} | " + " | ".join(row) + " |")
+    return "\n".join(lines)
+
+
+def score_cell(data: dict, path: str, label: str, env_id: str, env_kwargs: dict, name: str,
+               agent, *, width: int = 24) -> dict:
+    """Score ``agent`` (an agents.evaluate spec or agent) in the closed loop, keep and print it.
+
+    Builds ``env_id`` with ``env_kwargs``, scores ``data["episodes"]`` episodes from
+    ``data["seed"]`` with ``agents.evaluate.evaluate``, stores the cell under
+    ``"<label> | <name>"`` and writes ``data`` to ``path`` atomically. ``agent`` may be a
+    callable of the env returning the agent.
+    """
+    import time
+
+    from agents.envs import make_env
+    from agents.evaluate import evaluate, parse_agent
+
+    t0 = time.perf_counter()
+    env = make_env(env_id, env_kwargs)
+    built = agent(env) if callable(agent) else agent
+    built = parse_agent(built, env) if isinstance(built, str) else built
+    res = evaluate(built, env=env, episodes=data["episodes"], seed=data["seed"], progress=False)
+    cell = {"config": label, "env_id": env_id, "env_kwargs": env_kwargs, "agent": name,
+            "regular_fraction": res.regular_fraction, "mean_lyapunov": res.mean_lyapunov,
+            "mean_effort": res.mean_effort, "describe": dict(res.agent),
+            "seconds": time.perf_counter() - t0}
+    data["cells"][f"{label} | {name}"] = cell
+    write_atomic(path, data)
+    print(f"{label:<{width}} {name:<14} regular {res.regular_fraction:.2f}  effort "
+          f"{res.mean_effort:.3f}  ({cell['seconds']:.0f} s)", flush=True)
+    return cell
