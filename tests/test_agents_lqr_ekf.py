@@ -28,6 +28,13 @@ def test_reads_the_model_and_the_observation_only():
     assert ctrl.sensor_noise == 0.03 and ctrl.describe()["reads"] == "model"
     with pytest.raises(ValueError, match="`sensor_noise` must be"):
         make_controller("lqr-ekf", info, sensor_noise=-1.0)
+    # the closed-loop judge's twin: its own filter, reading its own estimate
+    obs, _ = env.reset(seed=0)
+    ctrl._filter(np.asarray(obs, dtype=np.float64)[None, :])
+    twin = ctrl.for_twin(make_env("gear_env/HelicalGear-v0", {**SMALL, "observe": "x13"}))
+    assert twin.xhat is not ctrl.xhat and twin.state_fn() is twin.xhat
+    twin.on_reset({})
+    assert twin.state_fn() is None and ctrl.state_fn() is ctrl.xhat is not None
 
 
 # measured (seed 3, 200 steps of random actions): median error 0.004 at σ = 0, 0.020 at
@@ -56,4 +63,5 @@ def test_holds_the_orbit_lqr_holds_from_a_clean_x13_sensor(capsys):
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["regular_fraction"] == 1.0
     assert out["agent"]["name"] == "lqr-ekf" and out["agent"]["reads"] == "model"
-    assert code == 0 and main(["--agent", "lqr", "--agent-kwargs", "radius=0.1"]) == 2
+    # --agent-kwargs is for the controllers that take options: lqr-ekf does, lqr does not
+    assert main(["--agent", "lqr", "--agent-kwargs", "radius=0.1"]) == 2

@@ -51,7 +51,6 @@ class EnvInfo:
         params: The env's ``ModelParams``.
         sensor_noise: Standard deviation of the x13 sensor's noise (observe="x13"; half-
             backlash units), part of the sensor's specification; 0 for a clean sensor.
-        rate_limit: The actuator's largest |Δa| per step, or None.
     """
 
     control: str
@@ -75,7 +74,6 @@ class EnvInfo:
     episode_steps: int
     params: Any
     sensor_noise: float = 0.0
-    rate_limit: float | None = None
 
     @classmethod
     def from_env(cls, env) -> EnvInfo:
@@ -116,7 +114,6 @@ class EnvInfo:
             episode_steps=int(steps),
             params=cfg.params(),
             sensor_noise=float(getattr(cfg, "sensor_noise", 0.0)) if x13_only else 0.0,
-            rate_limit=getattr(cfg, "rate_limit", None),
         )
 
     def x13(self, obs: np.ndarray) -> np.ndarray:

@@ -29,7 +29,6 @@ agent.
 
 from __future__ import annotations
 
-import copy
 import math
 
 import numpy as np
@@ -106,15 +105,14 @@ class EKFLQR(LQR):
         self.xhat = self.cov = None
 
     def for_twin(self, env) -> EKFLQR:
-        """An independent copy (its own filter) for the judge's twin env."""
-        fn, self.state_fn = self.state_fn, None  # bound to this instance: not copied
-        try:
-            twin = copy.deepcopy(self)
-        finally:
-            self.state_fn = fn
+        """An independent copy (its own filter, the shared gains) for the judge's twin env."""
+        twin = super().for_twin(env)  # LQR's copy; its state_fn is still bound to this one
         twin.state_fn = twin._estimate
-        twin._lqr = self._lqr
         return twin
+
+    def _to_prior(self, omega0: float) -> None:
+        mean, cov = attractor_prior(self.info, omega0)
+        self.xhat, self.cov = mean.copy(), cov.copy()
 
     def _filter(self, obs: np.ndarray) -> None:
         from gear_env.analysis import upo  # keeps `import agents` light: this loads numba
@@ -122,8 +120,7 @@ class EKFLQR(LQR):
         omega0 = float(self.info.omega0_of(obs)[0])
         y = float(self.info.x13(obs)[0, -1])
         if self.xhat is None:
-            mean, cov = attractor_prior(self.info, omega0)
-            self.xhat, self.cov = mean.copy(), cov.copy()
+            self._to_prior(omega0)
         else:
             a = obs[0, self._a_index:self._a_index + self.info.action_dim]
             fi, di = self.info.freq_index, self.info.damp_index
@@ -134,8 +131,7 @@ class EKFLQR(LQR):
                 self.xhat, omega, params=self.info.params,
                 steps_per_period=self.info.steps_per_period, delta_xi=max(dxi, 0.0))
             if not np.all(np.isfinite(fx)):  # a diverged estimate: back to the prior
-                mean, cov = attractor_prior(self.info, omega0)
-                self.xhat, self.cov = mean.copy(), cov.copy()
+                self._to_prior(omega0)
             else:
                 self.xhat = fx
                 self.cov = jac @ self.cov @ jac.T + self._q * np.outer(b_om, b_om)
