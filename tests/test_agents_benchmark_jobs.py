@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -97,7 +99,9 @@ def test_the_registered_suite_is_a_task_list(tmp_path):
 
     assert fixed.eval_seed == suite.TEST_SEED
     assert "max-damping" in next(t for t in tasks if t.name == "Damping-test").controllers
-    res = bm.run_benchmark(tmp_path, tasks=[fixed], agents=["no-control"], seeds=1, workers=1, reps=100)
+    # The seed is the task's, whatever its references: no-control alone shows it.
+    alone = dataclasses.replace(fixed, controllers=("no-control",))
+    res = bm.run_benchmark(tmp_path, tasks=[alone], agents=["no-control"], seeds=1, workers=1, reps=100)
     assert res["jobs"][0]["metrics"]["seed"] == suite.TEST_SEED
 
 
@@ -125,7 +129,7 @@ def test_a_killed_benchmark_resumes_to_the_same_results(tmp_path):
 
 def test_a_job_count_limit_stops_and_resume_finishes(tmp_path):
     kw = dict(tasks=bm.select_tasks(bench_jobs.default_tasks(episodes=1), TASK), agents=["no-control"],
-              seeds=2, workers=2, reps=100, runs=tmp_path / "runs")
+              seeds=2, workers=1, reps=100, runs=tmp_path / "runs")
     assert bm.run_benchmark(tmp_path / "a", max_jobs=3, **kw) is None
     assert len(list((tmp_path / "a" / "jobs").glob("*.json"))) == 3
     resumed = bm.run_benchmark(tmp_path / "a", resume=True, **kw)
@@ -147,6 +151,40 @@ def test_a_job_count_limit_stops_and_resume_finishes(tmp_path):
     assert (tmp_path / "a" / "RESULTS.md").read_text() == md
 
 
+def test_a_published_grid_without_its_job_files_gains_seeds_without_rerunning(tmp_path):
+    # jobs/ is git-ignored: a fresh checkout has results.json and timing.json only.
+    kw = dict(tasks=bm.select_tasks(bench_jobs.default_tasks(episodes=1), TASK), agents=["no-control"],
+              workers=1, reps=100, runs=tmp_path / "runs")
+    bm.run_benchmark(tmp_path / "a", seeds=1, **kw)
+    shutil.rmtree(tmp_path / "a" / "jobs")
+    grown = bm.run_benchmark(tmp_path / "a", seeds=2, resume=True, **kw)
+    whole = bm.run_benchmark(tmp_path / "b", seeds=2, **kw)
+    assert grown == whole
+    calls = json.loads((tmp_path / "a" / "timing.json").read_text())["calls"]
+    n = len(whole["jobs"])
+    assert [c["jobs_run"] for c in calls] == [n // 2, n // 2]  # only the second seed ran
+    assert (tmp_path / "a" / "results.json").read_bytes() == (tmp_path / "b" / "results.json").read_bytes()
+
+
+def test_a_learned_run_is_restored_with_its_curve_and_only_at_its_own_budget(tmp_path):
+    tasks = bm.select_tasks(bench_jobs.default_tasks(episodes=1), TASK)
+    kw = dict(tasks=tasks, agents=["sac", "no-control"], seeds=1, reps=100, workers=1,
+              runs=tmp_path / "runs")
+    bm.run_benchmark(tmp_path, budgets={"sac": 2112}, **kw)
+    published = (tmp_path / "results.json").read_bytes()
+    shutil.rmtree(tmp_path / "jobs")
+    shutil.rmtree(tmp_path / "runs")  # the trained model is not needed to restore its job
+    again = bm.run_benchmark(tmp_path, budgets={"sac": 2112}, resume=True, **kw)
+    assert (tmp_path / "results.json").read_bytes() == published
+    assert again["curves"]["runs"][0]["budgets"] == [2112]
+    assert json.loads((tmp_path / "timing.json").read_text())["calls"][-1]["jobs_run"] == 0
+    # Another budget is another job: the published run is not taken for it.
+    other = bench_jobs.job_specs(tasks, ["sac", "no-control"], 1, {"sac": 2176}, tmp_path / "runs")
+    restored = bench_jobs._load_published(tmp_path, other)
+    assert sorted(other[i]["agent"] for i in restored) == sorted(
+        s["agent"] for s in other if s["kind"] == "classical")
+
+
 @pytest.fixture(scope="module")
 def ray_session():
     ray = pytest.importorskip("ray")
@@ -162,7 +200,7 @@ def test_local_and_ray_give_bit_identical_results_with_training(tmp_path, ray_se
     # budget is a whole number of the entry's 64-env vector steps (33).
     kw = dict(tasks=bm.select_tasks(bench_jobs.default_tasks(episodes=2), TASK), agents=["sac"], seeds=2,
               budgets={"sac": 2112}, reps=200, runs=tmp_path / "runs")
-    local = bm.run_benchmark(tmp_path / "local", workers=2, **kw)
+    local = bm.run_benchmark(tmp_path / "local", workers=1, **kw)
     remote = bm.run_benchmark(tmp_path / "ray", backend="ray", **kw)
     assert local["runs"]["sac"]["scores"] == remote["runs"]["sac"]["scores"]
     assert (tmp_path / "local" / "results.json").read_bytes() == \

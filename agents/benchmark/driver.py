@@ -12,8 +12,10 @@ local processes by default, Ray with ``--backend ray [--address auto]``):
 
 Each job writes ``OUT/jobs/<task>__<agent>__<run>.json`` atomically (tmp + ``os.replace``);
 ``--resume`` skips the jobs whose file exists with the same specification, so a killed
-run continues where it stopped and ends with the same ``results.json``. When every job
-is done, the runs are scored per task (:attr:`Task.normalize`), aggregated with rliable
+run continues where it stopped and ends with the same ``results.json``. Where a job file
+is missing (``jobs/`` is git-ignored) but ``OUT/results.json`` published that job, it is
+restored from there, so a published grid gains seeds or agents without rerunning it.
+When every job is done, the runs are scored per task (:attr:`Task.normalize`), aggregated with rliable
 (:mod:`agents.benchmark.stats`) and written::
 
     OUT/results.json        "aggregate", per-run score arrays ("runs"), per-task metrics, jobs
@@ -44,6 +46,7 @@ from agents.benchmark.jobs import (
     DEFAULT_VERSION,
     Task,
     _load_done,
+    _load_published,
     _spec_hash,
     _write_json,
     default_budget,
@@ -95,7 +98,8 @@ def run_benchmark(
         backend: ``"local"`` or ``"ray"``.
         address: Ray cluster (``"auto"``, ``"HOST:PORT"``).
         workers: Local processes (default all CPUs).
-        resume: Keep the finished jobs in ``out/jobs``.
+        resume: Keep the finished jobs in ``out/jobs``, and those ``out/results.json``
+            published whose job files are gone.
         max_jobs: Run at most this many missing jobs, then stop (a slice of the grid).
         reps: Bootstrap replicates.
         progress: Progress bar over the jobs.
@@ -122,6 +126,14 @@ def run_benchmark(
     specs = job_specs(tasks, agents, seeds, budgets, runs, curves=curves)
     jobs_dir = out / "jobs"
     done = _load_done(jobs_dir, specs) if resume else {}
+    if resume:  # a published grid whose job files are gone (git-ignored) extends, not reruns
+        restored = _load_published(out, specs, skip=done)
+        for i, rec in restored.items():
+            _write_json(jobs_dir / f"{job_key(specs[i])}.json", rec)
+        done.update(restored)
+        if restored:
+            print(f"[benchmark] restored {len(restored)} jobs from {out / 'results.json'}",
+                  file=sys.stderr, flush=True)
     todo = [i for i in range(len(specs)) if i not in done]
     if max_jobs is not None:
         todo = todo[: v.integer_at_least("max_jobs", max_jobs, 0)]
@@ -212,7 +224,7 @@ def build_parser():
     p.add_argument("--backend", default="local", help="local (processes, default) or ray")
     p.add_argument("--address", default=None, help="Ray cluster: auto or HOST:PORT (default: a local Ray)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all CPUs)")
-    p.add_argument("--resume", action="store_true", help="skip the jobs already in OUT/jobs")
+    p.add_argument("--resume", action="store_true", help="skip the jobs already in OUT/jobs or published in OUT/results.json")
     p.add_argument("--max-jobs", type=int, default=None, help="run at most this many missing jobs")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default 2000)")
     p.add_argument("--list-tasks", action="store_true", help="print the task names and exit")

@@ -17,7 +17,7 @@ import math
 import re
 import shutil
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Collection, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -413,6 +413,56 @@ def _spec_hash(spec: Mapping[str, Any]) -> str:
 
 def _write_json(path: Path, obj: Any) -> None:
     atomic_write_bytes(path, (json.dumps(obj, indent=1, allow_nan=False) + "\n").encode())
+
+
+#: The spec fields a published task records, compared before one of its jobs is restored.
+_TASK_FIELDS = ("train_env_id", "train_kwargs", "test_env_id", "test_kwargs", "eval_seed", "episodes")
+
+
+def _load_published(out: Path, specs: Sequence[Mapping[str, Any]],
+                    skip: Collection[int] = ()) -> dict[int, dict[str, Any]]:
+    """The jobs of a published ``out/results.json`` as job records, by spec index.
+
+    ``out/jobs`` is git-ignored, so a published grid's job files are gone in a fresh
+    checkout; ``results.json`` still holds every job's metrics (``jobs``), every learned
+    run's curve (``curves.runs``) and ``timing.json`` its seconds. A job is restored when
+    its task was published with the same envs, seeds and episodes and, for a learned
+    agent, the same budget and (with curves) a published curve; any other job is left to
+    run. So ``--resume --seeds 10`` on a published 5-seed grid runs only seeds 5-9.
+    """
+    path = out / "results.json"
+    if not path.is_file():
+        return {}
+    try:
+        pub = json.loads(path.read_text())
+        timing = json.loads((out / "timing.json").read_text()) if (out / "timing.json").is_file() else {}
+    except json.JSONDecodeError:
+        return {}
+    tasks = {t.get("name"): t for t in pub.get("tasks", [])}
+    budgets = pub.get("budgets", {})
+    jobs = {(j["task"], j["agent"], j["run"]): j for j in pub.get("jobs", [])}
+    runs = pub.get("curves", {}).get("runs", [])
+    curves = {(c["task"], c["algo"], c["seed"]): c["points"] for c in runs}
+    seconds = timing.get("jobs", {})
+    restored = {}
+    for i, s in enumerate(specs):
+        key = (s["task"], s["agent"], s["run"])
+        t, j = tasks.get(s["task"]), jobs.get(key)
+        if i in skip or t is None or j is None or any(t.get(f) != s[f] for f in _TASK_FIELDS):
+            continue
+        curve = None
+        if s["kind"] == "learned":
+            points = curves.get(key)
+            if budgets.get(s["agent"]) != s["budget"] or points is None or not j.get("train"):
+                continue
+            if s.get("curves", True) is False:
+                points = points[-1:]  # a run without curves keeps only its final model
+            curve = [{k: x for k, x in p.items() if k != "score"} for p in points]
+        restored[i] = {"spec_hash": _spec_hash(s), **s, "metrics": j["metrics"],
+                       "train": j.get("train"), "curve": curve,
+                       "seconds": seconds.get(job_key(s), {"train": 0.0, "evaluate": 0.0}),
+                       "restored_from": str(path)}
+    return restored
 
 
 def _load_done(jobs_dir: Path, specs: Sequence[Mapping[str, Any]]) -> dict[int, dict[str, Any]]:
