@@ -387,7 +387,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.plot:
         print(f"figure: {args.plot}")
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(summary, allow_nan=False))
     else:
         for key in (*JSON_KEYS, "normalized_score"):
             if key in summary:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -39,6 +40,22 @@ def test_json_last_line_schema(capsys):
     assert 0.0 <= summary["regular_fraction"] <= 1.0
     assert summary["mean_effort"] == 0.0  # no control costs nothing
     assert len(summary["lyapunov"]) == 2
+
+
+def test_a_non_finite_score_is_null_in_strict_json():
+    # A diverged evaluation must still print valid JSON: every non-finite float is null.
+    res = evaluate(lambda obs: np.zeros(1, dtype=np.float32), env_id=ENV_ID,
+                   env_kwargs={"warmup_periods": 20}, episodes=1, seed=3)
+    nan = float("nan")
+    bad = dataclasses.replace(res, mean_return=nan, std_return=math.inf, mean_effort=nan,
+                              mean_dispersion=-math.inf,
+                              mean_kpis={k: nan for k in res.mean_kpis},
+                              mean_engineering={k: nan for k in res.mean_engineering})
+    summary = json.loads(json.dumps(bad.to_dict(), allow_nan=False))
+    assert summary["mean_return"] is summary["std_return"] is summary["mean_dispersion"] is None
+    assert summary["mean_effort"] is None and summary["mean_dte_rms"] is None
+    assert all(x is None for x in summary["engineering"].values())
+    assert summary["regular_fraction"] == res.regular_fraction
 
 
 def test_evaluation_is_deterministic_and_lyapunov_matches_the_analysis():

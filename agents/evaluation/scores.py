@@ -179,20 +179,15 @@ class EvaluationResult:
         def finite(x):
             return None if x is None or not math.isfinite(x) else float(x)
 
-        out = {
-            "mean_return": self.mean_return,
-            "std_return": self.std_return,
-            "regular_fraction": self.regular_fraction,
-            "mean_lyapunov": self.mean_lyapunov,
-            "open_loop_regular_fraction": self.open_loop_regular_fraction,
-            "mean_open_loop_lyapunov": self.mean_open_loop_lyapunov,
-            "mean_effort": self.mean_effort,
-            "mean_dispersion": self.mean_dispersion,
-        }
+        # Every float is finite or None: the summary is strict JSON even after a divergence.
+        out = {key: finite(getattr(self, key)) for key in (
+            "mean_return", "std_return", "regular_fraction", "mean_lyapunov",
+            "open_loop_regular_fraction", "mean_open_loop_lyapunov", "mean_effort",
+            "mean_dispersion")}
         for key in KPI_KEYS:
-            out[f"mean_{key}"] = self.mean_kpis[key]
+            out[f"mean_{key}"] = finite(self.mean_kpis[key])
         for key in ENGINEERING_KEYS:
-            out[f"mean_{key}"] = self.mean_engineering[key]
+            out[f"mean_{key}"] = finite(self.mean_engineering[key])
         out.update({
             "episodes": self.episodes,
             "seed": self.seed,
@@ -201,7 +196,7 @@ class EvaluationResult:
             "closed_loop_lyapunov": [finite(e.closed_loop_lyapunov) for e in self.per_episode],
             "open_loop_lyapunov": [finite(e.open_loop_lyapunov) for e in self.per_episode],
             "diverged": sum(e.diverged for e in self.per_episode),
-            "engineering": {k: self.mean_engineering[k] for k in ENGINEERING_ALL},
+            "engineering": {k: finite(self.mean_engineering[k]) for k in ENGINEERING_ALL},
             "per_episode_engineering": [{k: finite(e.engineering.get(k)) for k in
                                          ENGINEERING_ALL} for e in self.per_episode],
         })
