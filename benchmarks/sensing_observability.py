@@ -47,20 +47,12 @@ def filter_error(sigma: float) -> dict:
     """Median and 90th percentile of lqr-ekf's ‖x̂ − x‖ over the second half of a random run."""
     import numpy as np
 
-    from agents.controllers import EnvInfo, make_controller
+    from agents.controllers.lqr_ekf import estimate_errors
     from agents.envs import make_env
 
     env = make_env(ENV_ID, {"sensor_noise": sigma})
-    ctrl = make_controller("lqr-ekf", EnvInfo.from_env(env))
-    obs, info = env.reset(seed=ERROR_SEED)
-    ctrl.on_reset(info)
-    rng = np.random.default_rng(ERROR_SEED)
-    errors = []
-    for _ in range(ERROR_STEPS):
-        ctrl._filter(np.asarray(obs, dtype=np.float64)[None, :])
-        errors.append(float(np.linalg.norm(ctrl.xhat - env.unwrapped.state)))
-        obs, *_ = env.step(rng.uniform(-1.0, 1.0, size=1).astype(np.float32))
-    tail = np.array(errors[ERROR_STEPS // 2:])
+    errors = estimate_errors(env, steps=ERROR_STEPS, seed=ERROR_SEED, action_seed=ERROR_SEED)
+    tail = errors[ERROR_STEPS // 2:]
     return {"median": float(np.median(tail)), "p90": float(np.percentile(tail, 90))}
 
 

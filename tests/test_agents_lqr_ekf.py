@@ -12,6 +12,7 @@ import pytest
 
 import gear_env  # noqa: F401  (registers the ids)
 from agents.controllers import CONTROLLER_READS, PRIVILEGED_NAMES, EnvInfo, make_controller
+from agents.controllers.lqr_ekf import estimate_errors
 from agents.envs import make_env
 from agents.evaluate import main
 
@@ -43,15 +44,7 @@ def test_reads_the_model_and_the_observation_only():
 def test_the_filter_tracks_the_true_state_from_x13_readings(sigma, tolerance):
     env = make_env("gear_env/HelicalGear-v0", {**SMALL, "variance": 5.22e-5, "observe": "x13",
                                                "sensor_noise": sigma})
-    ctrl = make_controller("lqr-ekf", EnvInfo.from_env(env))
-    obs, info = env.reset(seed=3)
-    ctrl.on_reset(info)
-    errors = []
-    rng = np.random.default_rng(0)
-    for _ in range(200):
-        ctrl._filter(np.asarray(obs, dtype=np.float64)[None, :])
-        errors.append(np.linalg.norm(ctrl.xhat - env.unwrapped.state))
-        obs, *_ = env.step(rng.uniform(-1.0, 1.0, size=1).astype(np.float32))
+    errors = estimate_errors(env, steps=200, seed=3, action_seed=0)
     assert errors[0] > 0.05  # the prior: the attractor's mean
     assert np.median(errors[-100:]) < tolerance
 

@@ -156,3 +156,24 @@ class EKFLQR(LQR):
                 "prior_points": PRIOR_POINTS,
                 "estimate_spread": (None if self.cov is None
                                     else float(math.sqrt(max(np.trace(self.cov), 0.0))))}
+
+
+def estimate_errors(env, *, steps: int, seed: int, action_seed: int) -> np.ndarray:
+    """The filter's error ‖x̂ − x‖ at each of ``steps`` steps of uniform random actions.
+
+    A diagnostic of the estimate alone (no control): the env reset with ``seed``, the
+    actions drawn from ``action_seed``, each error taken after the step's update, against
+    the env's true state (which only this diagnostic reads).
+    """
+    steps = v.integer_at_least("steps", steps, 1)
+    ctrl = EKFLQR(EnvInfo.from_env(env), env=env)
+    obs, info = env.reset(seed=seed)
+    ctrl.on_reset(info)
+    rng = np.random.default_rng(action_seed)
+    shape = env.action_space.shape
+    errors = np.empty(steps)
+    for k in range(steps):
+        ctrl._filter(np.asarray(obs, dtype=np.float64)[None, :])
+        errors[k] = np.linalg.norm(ctrl.xhat - env.unwrapped.state)
+        obs, *_ = env.step(rng.uniform(-1.0, 1.0, size=shape).astype(np.float32))
+    return errors
