@@ -30,6 +30,12 @@ def test_every_learned_agent_is_a_row_and_sbx_ppo_sits_beside_sb3():
     assert {"ppo@sbx", "sac@sbx", "ppo@pre-17", "sac@pre-17", "raw-env"} <= set(rows)
     assert len(rows) == len(set(rows))
     assert rows.index("ppo") < rows.index("ppo@sbx")  # the reference is measured first
+    # every entry that ships on SBX is measured on SBX too (the backend train.py runs)
+    from agents.learning.zoo import load_hyperparams
+
+    shipped = {a for a in LEARNED
+               if load_hyperparams(a, "gear_env/Fixed-train-small-v1").get("backend") == "sbx"}
+    assert shipped and {f"{a}@sbx" for a in shipped} <= set(rows)
 
 
 def test_parse_agents_keeps_run_order_and_always_adds_the_reference():
