@@ -183,6 +183,13 @@ def test_a_learned_run_is_restored_with_its_curve_and_only_at_its_own_budget(tmp
     restored = bench_jobs._load_published(tmp_path, other)
     assert sorted(other[i]["agent"] for i in restored) == sorted(
         s["agent"] for s in other if s["kind"] == "classical")
+    # A run published without its curve is not taken for a spec that wants one.
+    longer = bench_jobs.job_specs(tasks, ["sac"], 1, {"sac": 2112}, tmp_path / "runs")
+    pub = json.loads(published)
+    pub["budgets"]["sac"] = longer[0]["budget"] = 20_480  # a budget with checkpoints
+    (tmp_path / "results.json").write_text(json.dumps(pub))
+    assert longer[0]["agent"] == "sac" and 0 not in bench_jobs._load_published(tmp_path, longer)
+    assert list(bench_jobs._load_published(tmp_path, [{**longer[0], "curves": False}])) == [0]
 
 
 @pytest.fixture(scope="module")

@@ -427,8 +427,8 @@ def _load_published(out: Path, specs: Sequence[Mapping[str, Any]],
     checkout; ``results.json`` still holds every job's metrics (``jobs``), every learned
     run's curve (``curves.runs``) and ``timing.json`` its seconds. A job is restored when
     its task was published with the same envs, seeds and episodes and, for a learned
-    agent, the same budget and (with curves) a published curve; any other job is left to
-    run. So ``--resume --seeds 10`` on a published 5-seed grid runs only seeds 5-9.
+    agent, the same budget and (with curves) a published curve of every checkpoint; any
+    other job is left to run. So ``--resume --seeds 10`` on a published 5-seed grid runs only seeds 5-9.
     """
     path = out / "results.json"
     if not path.is_file():
@@ -457,6 +457,8 @@ def _load_published(out: Path, specs: Sequence[Mapping[str, Any]],
                 continue
             if s.get("curves", True) is False:
                 points = points[-1:]  # a run without curves keeps only its final model
+            elif len(points) != len(log_budgets(s["budget"], first=min(CURVE_FIRST, s["budget"]))):
+                continue  # published without its curve (--no-curves): this spec wants one
             curve = [{k: x for k, x in p.items() if k != "score"} for p in points]
         restored[i] = {"spec_hash": _spec_hash(s), **s, "metrics": j["metrics"],
                        "train": j.get("train"), "curve": curve,
