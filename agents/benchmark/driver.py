@@ -224,7 +224,8 @@ def build_parser():
     p.add_argument("--backend", default="local", help="local (processes, default) or ray")
     p.add_argument("--address", default=None, help="Ray cluster: auto or HOST:PORT (default: a local Ray)")
     p.add_argument("--workers", type=int, default=None, help="local processes (default: all CPUs)")
-    p.add_argument("--resume", action="store_true", help="skip the jobs already in OUT/jobs or published in OUT/results.json")
+    p.add_argument("--resume", action="store_true",
+                   help="skip the jobs already in OUT/jobs or published in OUT/results.json")
     p.add_argument("--max-jobs", type=int, default=None, help="run at most this many missing jobs")
     p.add_argument("--reps", type=int, default=2000, help="bootstrap replicates (default 2000)")
     p.add_argument("--list-tasks", action="store_true", help="print the task names and exit")
