@@ -298,6 +298,11 @@ def _metrics(res) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- jobs
 
 
+def curve_budgets(budget: int) -> tuple[int, ...]:
+    """The env-steps of a learned run's curve: its checkpoints (from ``CURVE_FIRST``), then the budget."""
+    return log_budgets(budget, first=min(CURVE_FIRST, budget))
+
+
 def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
             train_kwargs: Mapping[str, Any], test_env_id: str, test_kwargs: Mapping[str, Any],
             eval_seed: int, episodes: int, budget: int | None, options: Mapping[str, Any],
@@ -324,7 +329,7 @@ def run_job(*, task: str, agent: str, run: int, kind: str, train_env_id: str,
         out = Path(run_dir)
         if out.exists():
             shutil.rmtree(out)  # a run killed mid-training restarts from scratch: same result
-        marks = log_budgets(budget, first=min(CURVE_FIRST, budget))[:-1] if curves else []
+        marks = curve_budgets(budget)[:-1] if curves else []
         res = train_agent(agent, env_id=train_env_id, env_kwargs=dict(train_kwargs), out=out, seed=run,
                     timesteps=budget, progress_bar=False, tensorboard=False,
                     extra_callbacks=[curve_callback(marks, out / "curve")] if marks else None)
@@ -457,7 +462,7 @@ def _load_published(out: Path, specs: Sequence[Mapping[str, Any]],
                 continue
             if s.get("curves", True) is False:
                 points = points[-1:]  # a run without curves keeps only its final model
-            elif len(points) != len(log_budgets(s["budget"], first=min(CURVE_FIRST, s["budget"]))):
+            elif len(points) != len(curve_budgets(s["budget"])):
                 continue  # published without its curve (--no-curves): this spec wants one
             curve = [{k: x for k, x in p.items() if k != "score"} for p in points]
         restored[i] = {"spec_hash": _spec_hash(s), **s, "metrics": j["metrics"],
