@@ -130,3 +130,108 @@ def test_the_ramp_resumes_at_the_weight_of_the_steps_done(tmp_path):
     res = train("ppo-obs", timesteps=1024, resume=True, extra_callbacks=[Spy()], **common)
     assert res.resumed_from is not None and seen[0][0] == 512
     assert seen[0][1] == pytest.approx(effort.ramp_weight(512 / 1024, start=0.01, **ramp))
+
+
+# ---- the adaptive (hold-constrained) weight ------------------------------------------------
+
+def test_adapt_step_rises_at_the_best_residual_holds_at_the_limit_and_falls_beyond():
+    kw = dict(slack=0.1, rate=1.5, env_steps=10_000, start=0.01, max_weight=1.0)
+    up = effort.adapt_step(0.05, 0.02, 0.02, **kw)
+    assert up == pytest.approx(0.05 * np.exp(0.15), rel=1e-12)  # full rate: g = +1
+    assert effort.adapt_step(0.05, 0.022, 0.02, **kw) == pytest.approx(0.05)  # at the limit
+    down = effort.adapt_step(0.05, 0.03, 0.02, **kw)  # far beyond: g clipped to -1
+    assert down == pytest.approx(0.05 * np.exp(-0.15), rel=1e-12)
+    half = effort.adapt_step(0.05, 0.021, 0.02, **kw)  # half-way to the limit: g = 1/2
+    assert half == pytest.approx(0.05 * np.exp(0.075), rel=1e-12)
+    assert effort.adapt_step(0.011, 0.05, 0.02, **kw) == 0.01  # never below the env's own
+    assert effort.adapt_step(0.99, 0.02, 0.02, **kw) == 1.0  # never above max_weight
+
+
+def test_the_adaptive_weight_is_validated_in_one_sentence():
+    assert effort.check_adapt(None) is None
+    assert effort.check_adapt({}) == effort.ADAPT_DEFAULTS
+    assert effort.check_adapt({"slack": 0.2})["slack"] == 0.2
+    with pytest.raises(ValueError, match="`effort_adapt` must be a mapping of slack, rate"):
+        effort.check_adapt(0.1)
+    with pytest.raises(ValueError, match="`effort_adapt` keys must be among slack, .*, got end"):
+        effort.check_adapt({"end": 0.1})
+    with pytest.raises(ValueError, match="`effort_adapt.slack` must be a finite number > 0"):
+        effort.check_adapt({"slack": 0})
+    with pytest.raises(ValueError, match="`effort_adapt.window` must be an integer >= 1"):
+        effort.check_adapt({"window": 0})
+    with pytest.raises(ValueError, match="`effort_adapt` must have 0 <= begin < until <= 1, got "
+                                         "begin 0.8 and until 0.5"):
+        effort.check_adapt({"begin": 0.8, "until": 0.5})
+
+
+ADAPT = {"begin": 0.25, "until": 0.75, "window": 16, "rate": 200.0}
+
+
+def _adapt_run(tmp_path, timesteps, seen, **kw):
+    from agents.learning.training import train
+
+    class Spy(BaseCallback):
+        """The weight the training env steps with at each rollout (after the update)."""
+
+        def _on_rollout_start(self):
+            native = schedule.native_env(self.training_env)
+            seen.append((self.num_timesteps, native.config.effort_weight,
+                         native._core.step_cfg.effort_weight))
+
+        def _on_step(self):
+            return True
+
+    return train("ppo-obs", env_id=ENV, env_kwargs=CHEAP, out=tmp_path / "adapt",
+                 timesteps=timesteps, n_envs=4, seed=0,
+                 hyperparams={**TINY, "effort_adapt": ADAPT}, progress_bar=False,
+                 tensorboard=False, eval_freq=10**9, extra_callbacks=[Spy()], **kw)
+
+
+@needs_native
+def test_a_run_with_the_adaptive_weight_moves_it_only_in_its_window_and_records_it(tmp_path):
+    seen = []
+    res = _adapt_run(tmp_path, 1280, seen, save_freq=320)
+    steps, weights, core = zip(*seen, strict=True)
+    assert weights == core
+    before = [w for s, w, _ in seen if s < 0.25 * 1280]
+    inside = [w for s, w, _ in seen if 0.25 * 1280 + 64 < s < 0.75 * 1280]
+    after = [w for s, w, _ in seen if s > 0.75 * 1280 + 64]
+    assert set(before) == {0.01}
+    assert len(set(inside)) > 1 and all(0.01 <= w <= 1.0 for w in inside)
+    assert len(set(after)) == 1  # frozen where the window left it
+    cfg = yaml.safe_load(res.config_path.read_text())
+    assert cfg["curriculum"]["effort_adapt"]["start"] == 0.01
+    assert cfg["curriculum"]["effort_adapt"]["rate"] == 200.0
+    assert cfg["learned"] == {"training_reads": "observation", "teacher": None, "hybrid": False}
+    state = (tmp_path / "adapt" / "checkpoints" / "effort_adapt_640_steps.json")
+    assert state.is_file() and len(yaml.safe_load(state.read_text())["window"]) == 16
+
+
+@needs_native
+def test_the_adaptive_weight_resumes_from_the_state_beside_the_checkpoint(tmp_path):
+    import json
+
+    first = []
+    _adapt_run(tmp_path, 640, first, save_freq=320)
+    saved = json.loads((tmp_path / "adapt" / "checkpoints" / "effort_adapt_640_steps.json")
+                       .read_text())
+    seen = []
+    res = _adapt_run(tmp_path, 1280, seen, save_freq=320, resume=True)
+    assert res.resumed_from is not None and seen[0][0] == 640
+    assert seen[0][1] == pytest.approx(saved["weight"])  # the run continues its own weight
+    (tmp_path / "adapt" / "checkpoints" / "effort_adapt_1280_steps.json").unlink()
+    with pytest.raises(ValueError, match="`resume` needs the effort weight's state"):
+        _adapt_run(tmp_path, 1600, [], save_freq=320, resume=True)
+
+
+def test_the_adaptive_weight_refuses_another_reward_and_a_second_effort_schedule():
+    from agents.learning import zoo
+
+    with pytest.raises(ValueError, match="`effort_ramp` and `effort_adapt` both set"):
+        zoo.split_hyperparams({"n_timesteps": 10, "effort_ramp": {"end": 0.1},
+                               "effort_adapt": {}}, 1)
+    cb = effort.EffortAdapt(100)
+    env = HelicalGearEnv(**{**CHEAP, "reward": "dispersion"})
+    with pytest.raises(ValueError, match="needs the env's reward='return', got "
+                                         "reward='dispersion'"):
+        cb.read_env(env)

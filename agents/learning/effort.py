@@ -32,11 +32,19 @@ replay buffer, so what they optimise follows the ramp with a lag of the buffer's
 
 from __future__ import annotations
 
+import json
+from collections import deque
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
+
+import numpy as np
+
+from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.learning.schedule import SettingSchedule
 from gear_env import _validate as v
+from gear_env.parallel import atomic_write_bytes
 
 #: The ramp's defaults: raise the weight over 50 % .. 90 % of the budget.
 BEGIN, UNTIL = 0.5, 0.9
@@ -119,3 +127,168 @@ def record(spec: Mapping[str, float], start: float) -> dict[str, Any]:
     """The ramp as config.yml records it."""
     return {"effort_ramp": {"schedule": "constant, linear, then constant", "start": float(start),
                             **{k: float(spec[k]) for k in ("end", "begin", "until")}}}
+
+
+#: The adaptive weight's defaults (:func:`check_adapt`).
+ADAPT_DEFAULTS = {"slack": 0.1, "rate": 1.5, "begin": 0.25, "until": 0.75, "window": 512,
+                  "max_weight": 1.0}
+
+
+def check_adapt(spec: Mapping[str, Any] | None) -> dict[str, float] | None:
+    """The entry's ``effort_adapt`` key validated and completed from ``ADAPT_DEFAULTS``.
+
+    Raises:
+        ValueError: For unknown keys, a value out of its range, or not
+            0 <= begin < until <= 1.
+    """
+    if spec is None:
+        return None
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"`effort_adapt` must be a mapping of {', '.join(ADAPT_DEFAULTS)}, "
+                         f"got {spec!r}.")
+    unknown = sorted(set(spec) - set(ADAPT_DEFAULTS))
+    if unknown:
+        raise ValueError(f"`effort_adapt` keys must be among {', '.join(ADAPT_DEFAULTS)}, got "
+                         f"{', '.join(map(str, unknown))}.")
+    s = {**ADAPT_DEFAULTS, **spec}
+    out = {"slack": v.positive("effort_adapt.slack", s["slack"]),
+           "rate": v.positive("effort_adapt.rate", s["rate"]),
+           "begin": v.nonnegative("effort_adapt.begin", s["begin"]),
+           "until": v.finite("effort_adapt.until", s["until"]),
+           "window": v.integer_at_least("effort_adapt.window", s["window"], 1),
+           "max_weight": v.positive("effort_adapt.max_weight", s["max_weight"])}
+    if not out["begin"] < out["until"] <= 1.0:
+        raise ValueError(f"`effort_adapt` must have 0 <= begin < until <= 1, got begin "
+                         f"{s['begin']!r} and until {s['until']!r}.")
+    return out
+
+
+def adapt_step(weight: float, residual: float, best: float, *, slack: float, rate: float,
+               env_steps: int, start: float, max_weight: float) -> float:
+    """One update of the adaptive weight: a multiplicative dual step on the hold constraint.
+
+    The constraint is ``residual <= (1 + slack) · best``. The log-weight moves by
+    ``rate · g · env_steps / 1e5`` with ``g = clip((limit - residual) / (slack · best), -1, 1)``:
+    +1 (full rate up) when the residual is at its best, 0 at the limit, -1 at twice the
+    slack. The weight stays in ``[start, max_weight]``.
+    """
+    limit = (1.0 + slack) * best
+    g = min(max((limit - residual) / (slack * best), -1.0), 1.0) if best > 0 else 1.0
+    return float(min(max(weight * np.exp(rate * g * env_steps / 1e5), start), max_weight))
+
+
+class EffortAdapt(SettingSchedule):
+    """Raise the effort weight while the agent's own return residual stays near its best.
+
+    The effort ramp's end is a number per control mode (0.07 holds Fixed, 0.3 is what
+    Damping can afford; from-scratch.md). This schedule finds it in the run: it is the
+    dual ascent of "least effort subject to the hold", with the hold read from the env's
+    observation-only reward. Per vector step it records the sub-envs' mean return residual
+    ``R = -(r + w · effort)`` (the reward without its effort term; ``effort`` the env's
+    :attr:`~gear_env.envs.state.CoreAccess.last_effort`). ``residual`` is its mean over
+    the last ``window`` vector steps (512: two 256-step episodes, so that the capture at
+    each episode's start is always in it) and ``best`` the smallest such mean so far. From
+    ``begin`` to ``until`` (shares of the budget) every rollout's start moves the weight by
+    :func:`adapt_step`; before, it is the env's own, after, it stays where it got to.
+
+    **What it reads.** The reward and the effort of the agent's own actions, both the
+    env's observation-only signal: the record stays ``"observation"``. It needs
+    ``reward="return"`` (the residual is then observation-only).
+
+    **Resume.** The state (weight, best, the window) is written beside each checkpoint,
+    ``checkpoints/effort_adapt_<steps>_steps.json``, and read back by a resumed run.
+
+    Args:
+        total_timesteps: The run's budget.
+        slack, rate, begin, until, window, max_weight: See ``ADAPT_DEFAULTS``.
+        save_dir: Where the state goes beside the checkpoints (None: not saved).
+        save_every: Vector steps between saves (the CheckpointCallback's period).
+        resume_steps: The checkpoint a resumed run continues from (None: a new run).
+    """
+
+    def __init__(self, total_timesteps: int, *, slack: float = 0.1, rate: float = 1.5,
+                 begin: float = 0.25, until: float = 0.75, window: int = 512,
+                 max_weight: float = 1.0, save_dir=None, save_every: int = 1,
+                 resume_steps: int | None = None, verbose: int = 0):
+        super().__init__(total_timesteps, verbose)
+        spec = check_adapt({"slack": slack, "rate": rate, "begin": begin, "until": until,
+                            "window": window, "max_weight": max_weight})
+        self.spec = spec
+        self.save_dir = None if save_dir is None else Path(save_dir)
+        self.save_every = v.integer_at_least("save_every", save_every, 1)
+        self.start: float | None = None
+        self.weight_now: float | None = None
+        self.best = float("inf")
+        self._window: deque[float] = deque(maxlen=spec["window"])
+        self._last_update: int | None = None
+        self._resume = resume_steps
+
+    def state_path(self, steps: int) -> Path:
+        """The state file written beside checkpoint ``steps``."""
+        return self.save_dir / f"effort_adapt_{int(steps)}_steps.json"
+
+    def read_env(self, native) -> None:
+        if self.start is not None:
+            return
+        if native.reward != "return":
+            raise ValueError(f"`effort_adapt` reads the return residual and needs the env's "
+                             f"reward='return', got reward={native.reward!r}.")
+        self.start = float(native.config.effort_weight)
+        self.weight_now = self.start
+        if self._resume is not None and self.save_dir is not None:
+            path = self.state_path(self._resume)
+            if not path.is_file():
+                raise ValueError(f"`resume` needs the effort weight's state {str(path)!r} "
+                                 f"beside the checkpoint, found none.")
+            st = json.loads(path.read_text())
+            self.weight_now, self.best = float(st["weight"]), float(st["best"])
+            self._window.extend(st["window"])
+            self._last_update = int(st["steps"])
+
+    @property
+    def residual(self) -> float | None:
+        """The mean return residual of the last ``window`` vector steps (None until full)."""
+        if len(self._window) < self._window.maxlen:
+            return None
+        return float(np.mean(self._window))
+
+    def value(self) -> float:
+        """The weight now, after this rollout's update."""
+        now = int(self.num_timesteps)
+        res = self.residual
+        if res is not None:
+            self.best = min(self.best, res)
+            p = self.progress
+            if (self._last_update is not None and self.spec["begin"] <= p < self.spec["until"]):
+                self.weight_now = adapt_step(
+                    self.weight_now, res, self.best, slack=self.spec["slack"],
+                    rate=self.spec["rate"], env_steps=now - self._last_update, start=self.start,
+                    max_weight=self.spec["max_weight"])
+        self._last_update = now
+        return self.weight_now
+
+    def apply_value(self, value: float) -> None:
+        self._native.set_effort_weight(value)
+
+    def _on_step(self) -> bool:
+        venv = self.training_env
+        # the env's own reward: VecNormalize's original one where it scales rewards
+        r = np.asarray(venv.get_original_reward() if isinstance(venv, VecNormalize)
+                       else self.locals["rewards"], dtype=np.float64)
+        eff = self._native.last_effort
+        # a reset step (reward 0 at effort 0; a residual of exactly 0 is no orbit's) is skipped
+        live = ~((r == 0.0) & (eff == 0.0))
+        if live.any():
+            self._window.append(float(np.mean(-(r[live] + self.weight_now * eff[live]))))
+        if self.save_dir is not None and self.n_calls % self.save_every == 0:
+            state = {"steps": int(self.num_timesteps), "weight": self.weight_now,
+                     "best": self.best, "window": list(self._window)}
+            atomic_write_bytes(self.state_path(self.num_timesteps),
+                               json.dumps(state).encode())
+        return True
+
+
+def record_adapt(spec: Mapping[str, float], start: float) -> dict[str, Any]:
+    """The adaptive weight as config.yml records it."""
+    return {"effort_adapt": {"schedule": "constant, adaptive (hold-constrained), then constant",
+                             "start": float(start), **{k: spec[k] for k in ADAPT_DEFAULTS}}}

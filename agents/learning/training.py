@@ -423,6 +423,16 @@ def train(
         callbacks.append(effort.EffortRamp(total, **spec))
         start = schedule.native_env(env).config.effort_weight
         curriculum = {**(curriculum or {}), **effort.record(spec, start)}
+    if meta["effort_adapt"] is not None:
+        # optional (the `train` extra): the adaptive weight is an SB3 callback
+        from agents.learning import effort, schedule
+
+        spec = effort.check_adapt(meta["effort_adapt"])
+        callbacks.append(effort.EffortAdapt(
+            total, **spec, save_dir=ckpt_dir, save_every=max(meta["save_freq"] // n_envs_, 1),
+            resume_steps=None if resumed_from is None else steps))
+        start = schedule.native_env(env).config.effort_weight
+        curriculum = {**(curriculum or {}), **effort.record_adapt(spec, start)}
     # Written now too, so that checkpoints can be evaluated while training runs.
     _write_config(out, _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta,
                                model, None, resumed_from, model_record, curriculum))

@@ -43,6 +43,7 @@ _META_KEYS = (
     "rlpd",  # rlpd-ogy's demonstrations (agents.teaching.rlpd)
     "authority",  # ppo-band's authority curriculum (agents.learning.authority)
     "effort_ramp",  # the effort ramp (agents.learning.effort)
+    "effort_adapt",  # the adaptive (hold-constrained) effort weight (agents.learning.effort)
     "frame_stack",  # rl-zoo3's own key: the policy reads the last k observations
 )
 
@@ -50,7 +51,7 @@ _META_KEYS = (
 #: The keys of our trainer that rl-zoo3 does not know (its ExperimentManager hands every
 #: unknown key to the algorithm's constructor): they live in ``<algo>.train.yml``.
 TRAIN_KEYS = ("backend", "eval_freq", "eval_episodes", "save_freq", "imitation", "rlpd",
-              "authority", "effort_ramp")
+              "authority", "effort_ramp", "effort_adapt")
 
 
 def _entry(file: Path, env_id: str) -> dict[str, Any] | None:
@@ -143,7 +144,7 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
         ``eval_freq``, ``eval_episodes``, ``save_freq``, ``vec_env_wrapper`` and
         ``authority`` (the authority curriculum's schedule, or None), ``effort_ramp``
-        (the effort ramp's, or None) and ``frame_stack`` (observations stacked, 1 = none).
+        (the effort ramp's, or None), ``effort_adapt`` (the adaptive weight's, or None) and ``frame_stack`` (observations stacked, 1 = none).
     """
     # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
@@ -163,6 +164,10 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
     meta["authority"] = raw.get("authority")
     # The effort ramp's (agents.learning.effort.check_ramp reads it).
     meta["effort_ramp"] = raw.get("effort_ramp")
+    meta["effort_adapt"] = raw.get("effort_adapt")
+    if meta["effort_ramp"] is not None and meta["effort_adapt"] is not None:
+        raise ValueError("`effort_ramp` and `effort_adapt` both set the effort weight; expected "
+                         "one of them.")
     # rl-zoo3's frame_stack: SB3's VecFrameStack of the last k observations (memory).
     meta["frame_stack"] = v.integer_at_least("frame_stack", raw.get("frame_stack", 1), 1)
     norm = raw.get("normalize", False)

@@ -207,6 +207,12 @@ class CoreAccess:
     def record_kpis(self, on: bool) -> None:
         self._core.record_kpis = bool(on)
 
+    @property
+    def last_effort(self) -> np.ndarray:
+        """(n,) the effort of each sub-env's last step (the mean squared applied action; 0
+        after a reset): the reward's effort term without its weight."""
+        return self._core.state.effort.copy()
+
     def set_authority(self, *, max_detuning: float | None = None,
                       max_damping: float | None = None) -> None:
         """Change the actuator's band from the next step on: the authority of the action.
