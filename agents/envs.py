@@ -31,7 +31,8 @@ METHODS = ("bc-ogy", "dagger-ogy", "rlpd-ogy", "dagger-lqr")
 #: ``agents.learning.curriculum``, ``agents.learning.authority`` for ``ppo-band``'s authority
 #: curriculum; the ``-obs`` entries are ymls only) holds its ``READS``.
 RL_METHODS = {"ogy-delay+ppo": "ppo", "ppo-asym": "ppo", "ppo-orbit": "ppo",
-              "ppo-obs": "ppo", "sac-obs": "sac", "td3-obs": "td3", "ppo-band": "ppo",
+              "ppo-obs": "ppo", "sac-obs": "sac", "td3-obs": "td3", "sac-obs-economy": "sac",
+              "ppo-band": "ppo",
               "ppo-band-lyap": "ppo"}
 ALGOS = ("ppo", "sac", "td3", "a2c", "ppo_lstm", *METHODS, *RL_METHODS)
 #: Algorithms that need an optional extra, and the extra: ``ppo_lstm`` is sb3-contrib's

@@ -18,6 +18,8 @@ TINY = {
     "ppo-obs": {"n_steps": 16, "batch_size": 64, "policy_kwargs": "dict(net_arch=[8])"},
     "sac-obs": {"learning_starts": 64, "batch_size": 32, "gradient_steps": 1, "buffer_size": 1000,
                 "policy_kwargs": "dict(net_arch=[8])"},
+    "sac-obs-economy": {"learning_starts": 64, "batch_size": 32, "gradient_steps": 1,
+                        "buffer_size": 1000, "policy_kwargs": "dict(net_arch=[8])"},
     "td3-obs": {"learning_starts": 64, "batch_size": 32, "gradient_steps": 1, "buffer_size": 1000,
                 "policy_kwargs": "dict(net_arch=[8])"},
 }

@@ -22,6 +22,7 @@ EXPECTED = {
     "dagger-lqr": ["lqr-teacher"],
     "ogy-delay+ppo": "observation", "ppo-asym": ["state-critic"], "ppo-orbit": ["orbit-resets"],
     "ppo-obs": "observation", "sac-obs": "observation", "td3-obs": "observation",
+    "sac-obs-economy": "observation",
     "ppo-band": "observation", "ppo-band-lyap": ["twin-reward"],
 }
 HYBRID = {"ogy-delay+ppo": "ogy-delay"}
@@ -53,6 +54,7 @@ def test_the_rl_methods_modules_state_the_record_the_registry_derives():
 
     modules = {"ogy-delay+ppo": residual, "ppo-asym": asymmetric, "ppo-orbit": curriculum,
                "ppo-obs": from_scratch, "sac-obs": from_scratch, "td3-obs": from_scratch,
+               "sac-obs-economy": from_scratch,
                "ppo-band": authority}
     for name, module in modules.items():
         for env_id in V1_TRAIN:

@@ -43,7 +43,8 @@ TINY = {
 # `vec_env_wrapper` refuses SB3's DummyVecEnv, which rl-zoo3 builds), and bc-ogy,
 # dagger-ogy, dagger-lqr and rlpd-ogy are imitation or demonstration methods that only
 # `train.py` runs (agents.teaching).
-AGENT_YMLS = {"ppo-obs": "ppo", "sac-obs": "sac", "td3-obs": "td3", "ppo-band": "ppo",
+AGENT_YMLS = {"ppo-obs": "ppo", "sac-obs": "sac", "td3-obs": "td3", "sac-obs-economy": "sac",
+              "ppo-band": "ppo",
               "ppo-band-lyap": "ppo"}
 # All algorithms in one process (one import of torch, SB3 and numba), each through
 # rl_zoo3.train's own command line; a failure ends the process with its exit code.

@@ -1,4 +1,4 @@
-"""The from-scratch observation-only entries ``ppo-obs``, ``sac-obs`` and ``td3-obs``.
+"""The from-scratch observation-only entries ``ppo-obs``, ``sac-obs``, ``td3-obs``, ``sac-obs-economy``.
 
 Plain PPO (SB3), SAC and TD3 (SBX's, JAX, where the extra ``gear-env[sbx]`` is installed,
 else SB3's: their ``.train.yml`` says ``backend: sbx``; config.yml records which ran), with
@@ -18,7 +18,7 @@ from typing import Any
 #: What each of ``NAMES`` reads (issue 27's "learned" record).
 READS = {"training_reads": "observation", "teacher": None, "hybrid": False}
 #: The entries, and their SB3 algorithm.
-NAMES = {"ppo-obs": "ppo", "sac-obs": "sac", "td3-obs": "td3"}
+NAMES = {"ppo-obs": "ppo", "sac-obs": "sac", "td3-obs": "td3", "sac-obs-economy": "sac"}
 #: The env rewards computed from the observation alone (``reward="lyapunov"`` reads a twin
 #: of the true state).
 OBSERVATION_REWARDS = ("return", "dispersion")

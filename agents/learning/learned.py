@@ -99,6 +99,9 @@ LEARNED: dict[str, LearnedAgent] = {
     "ppo-obs": LearnedAgent("ppo-obs", "ppo"),
     "sac-obs": LearnedAgent("sac-obs", "sac"),
     "td3-obs": LearnedAgent("td3-obs", "td3"),
+    # sac-obs with the adaptive effort weight (agents.learning.effort.EffortAdapt): the
+    # env's own reward, its weight a setting of the train env, so from scratch.
+    "sac-obs-economy": LearnedAgent("sac-obs-economy", "sac"),
     # ppo-obs with an authority curriculum: the train env's band narrows from 5x the
     # task's to the task's (agents.learning.authority); the env's own settings, resets
     # and reward, so from scratch.
