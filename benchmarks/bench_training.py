@@ -13,9 +13,9 @@ One run measures, one after the other on the same machine state:
   (``agents/learning/hyperparams/<name>.yml`` and ``<name>.train.yml`` for ``--env``),
   trained by ``agents.teaching.train_agent`` as ``train.py`` trains it, on SB3 (the
   ``sac`` row too, whose shipped backend is SBX: that is the ``sac@sbx`` row);
-- ``ppo@sbx``, ``sac@sbx``, ``sac-obs@sbx`` and ``td3-obs@sbx``: the same entries on SBX
-  (JAX; the extra ``gear-env[sbx]``, ``pip install sbx-rl``); the last three are the
-  backend their ``.train.yml`` ships, so these rows are what ``train.py`` runs. The
+- ``ppo@sbx``, ``sac@sbx``, ``sac-obs@sbx``, ``td3-obs@sbx`` and ``sac-obs-economy@sbx``:
+  the same entries on SBX (JAX; the extra ``gear-env[sbx]``, ``pip install sbx-rl``); all
+  but the first are the backend their ``.train.yml`` ships, so these rows are what ``train.py`` runs. The
   off-policy entries map key for key.
   PPO's maps but for its policy's activation: torch's ``nn.ReLU`` becomes JAX's
   ``jax.nn.relu`` and SB3's default ``ortho_init=True`` is passed on; what does not
@@ -79,10 +79,10 @@ REFERENCE = "ppo"  # SB3's PPO with the shipped entry: the ratio column's denomi
 PRE17 = ("ppo@pre-17", "sac@pre-17")
 #: SBX rows: PPO beside SB3's, and every entry whose shipped backend is SBX (its ``.train.yml``
 #: says ``backend: sbx``), so the backend ``train.py`` uses is measured too.
-SBX_ROWS = ("ppo@sbx", "sac@sbx", "sac-obs@sbx", "td3-obs@sbx")
+SBX_ROWS = ("ppo@sbx", "sac@sbx", "sac-obs@sbx", "td3-obs@sbx", "sac-obs-economy@sbx")
 #: Every row ``--agents`` can name, in the order a run measures them.
 ROWS = (RAW, REFERENCE, "ppo@sbx", "ppo@pre-17", *[a for a in LEARNED if a != REFERENCE],
-        "sac@sbx", "sac-obs@sbx", "td3-obs@sbx", "sac@pre-17")
+        "sac@sbx", "sac-obs@sbx", "td3-obs@sbx", "sac-obs-economy@sbx", "sac@pre-17")
 #: What SBX's PPO cannot take over from ppo.yml (printed with the ppo@sbx row).
 SBX_PPO_UNMAPPED = ("SBX's actor clips its Gaussian mean to +-2 (clip_mean, SB3 has none); "
                     "its ortho_init is orthogonal init of its own layers, not SB3's "

@@ -183,3 +183,19 @@ def test_omega0_observation_is_one_to_one_on_the_accepted_range():
         obs, _ = HelicalGearEnv(omega0=w, variance=0.0, **FAST).reset(seed=0)
         seen.append(obs[2 * 8 + 1])
     assert np.all(np.diff(seen) > 0) and -1.0 <= seen[0] and seen[-1] <= 1.0
+
+
+@pytest.mark.parametrize("make", [lambda: np.random.default_rng(5),
+                                  lambda: np.random.Generator(np.random.Philox(3)),
+                                  lambda: np.random.default_rng()])
+def test_copy_generator_is_deepcopy_without_its_pickling(make):
+    from gear_env.envs.state import copy_generator
+
+    g = make()
+    g.normal(size=7)
+    mine, ref = copy_generator(g), copy.deepcopy(g)
+    assert mine.bit_generator is not g.bit_generator
+    assert mine.bit_generator.seed_seq is not g.bit_generator.seed_seq
+    assert np.array_equal(mine.normal(size=100), ref.normal(size=100))
+    assert [c.random() for c in mine.spawn(2)] == [c.random() for c in ref.spawn(2)]
+    assert copy_generator(None) is None

@@ -63,6 +63,26 @@ class BatchStateFields:
     t: np.ndarray
 
 
+def copy_generator(g: np.random.Generator | None) -> np.random.Generator | None:
+    """An independent generator in ``g``'s state: ``copy.deepcopy(g)``'s result, faster.
+
+    The bit generator of the same class gets ``g``'s state and a copy of its seed
+    sequence (spawning from either later gives the same children). ``copy.deepcopy`` of
+    the lists of generators, through pickling, was most of a closed-loop judged step
+    (``EnvState.copy`` runs two to three times per step there).
+    """
+    if g is None:
+        return None
+    bg = g.bit_generator
+    ss = bg.seed_seq
+    if isinstance(ss, np.random.SeedSequence):
+        ss = np.random.SeedSequence(ss.entropy, spawn_key=ss.spawn_key, pool_size=ss.pool_size,
+                                    n_children_spawned=ss.n_children_spawned)
+    new = type(bg)(ss)
+    new.state = bg.state
+    return np.random.Generator(new)
+
+
 @dataclass
 class EnvState(BatchStateFields):
     """Everything that fixes the future of a batch of ``n`` gear episodes (row i = env i).
@@ -154,12 +174,11 @@ class EnvState(BatchStateFields):
 
     def copy(self) -> EnvState:
         """A deep copy (arrays and generators), sharing nothing with ``self``."""
-        import copy
-
         out = {}
         for f in dataclasses.fields(self):
             val = getattr(self, f.name)
-            out[f.name] = copy.deepcopy(val) if f.name in ("rng", "srng") else val.copy()
+            out[f.name] = ([copy_generator(g) for g in val] if f.name in ("rng", "srng")
+                           else val.copy())
         return EnvState(**out)
 
     def check_like(self, other: EnvState) -> None:

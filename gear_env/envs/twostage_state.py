@@ -9,7 +9,6 @@ around the njit core of :mod:`gear_env.envs.twostage_step`). Episode sampling an
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,7 +20,7 @@ from gear_env.envs import step as sc
 from gear_env.envs import twostage_step as ts
 from gear_env.envs.config import D_MAX, MAX_PERIOD, NOISE_BLOCK, POINT_BOUND, EnvConfig
 from gear_env.envs.episodes import sample_episode
-from gear_env.envs.state import BatchCore, BatchStateFields, omega0_obs
+from gear_env.envs.state import BatchCore, BatchStateFields, copy_generator, omega0_obs
 from gear_env.params import C_DXI
 from gear_env.train_params import TwoStageParams
 
@@ -163,7 +162,7 @@ class TwoStageState(BatchStateFields):
     def copy(self) -> TwoStageState:
         """A deep copy (arrays and generators), sharing nothing with ``self``."""
         return TwoStageState(**{
-            f.name: (copy.deepcopy(getattr(self, f.name)) if f.name == "rng"
+            f.name: ([copy_generator(g) for g in self.rng] if f.name == "rng"
                      else getattr(self, f.name).copy())
             for f in dataclasses.fields(self)})
 
