@@ -1,4 +1,6 @@
-"""An effort ramp (issue 27, item 2's "effort weight fixed vs ramped up"): learn, then save.
+"""The reward's effort weight while an agent trains: a fixed ramp, or one found in the run.
+
+**The ramp** (issue 27, item 2's "effort weight fixed vs ramped up"): learn, then save.
 
 The env's reward is ``r = -R - effort_weight · effort`` (R the return residual for
 ``reward="return"``, effort the mean squared action). A fixed weight trades two things at
@@ -28,6 +30,12 @@ until: 0.9}`` (rl-zoo3 does not know it and trains the plain entry);
 ``agents.learning.training.train`` adds the callback and records the ramp in config.yml
 (``curriculum``). Off-policy agents keep the transitions of the lower weights in their
 replay buffer, so what they optimise follows the ramp with a lag of the buffer's length.
+
+**The adaptive weight** (:class:`EffortAdapt`, key ``effort_adapt``): the ramp's end
+differs between the control modes (0.07 holds Fixed, Damping affords 0.3), so no single
+ramp serves the suite. This one raises the weight while the agent's own return residual
+stays near its best and lowers it when the residual rises: a dual ascent on "least
+effort subject to the hold", read from the observation-only reward alone.
 """
 
 from __future__ import annotations
@@ -39,7 +47,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from stable_baselines3.common.vec_env import VecNormalize
 
 from agents.learning.schedule import SettingSchedule
@@ -228,6 +235,7 @@ class EffortAdapt(SettingSchedule):
         return self.save_dir / f"effort_adapt_{int(steps)}_steps.json"
 
     def read_env(self, native) -> None:
+        """Keep the env's weight as built (the start); on a resume, load the saved state."""
         if self.start is not None:
             return
         if native.reward != "return":
@@ -268,6 +276,7 @@ class EffortAdapt(SettingSchedule):
         return self.weight_now
 
     def apply_value(self, value: float) -> None:
+        """Set the effort weight to ``value``."""
         self._native.set_effort_weight(value)
 
     def _on_step(self) -> bool:

@@ -144,7 +144,8 @@ def split_hyperparams(raw: Mapping[str, Any], n_actions: int) -> tuple[dict[str,
         ``normalize`` (a dict of VecNormalize kwargs, or None), ``env_kwargs``,
         ``eval_freq``, ``eval_episodes``, ``save_freq``, ``vec_env_wrapper`` and
         ``authority`` (the authority curriculum's schedule, or None), ``effort_ramp``
-        (the effort ramp's, or None), ``effort_adapt`` (the adaptive weight's, or None) and ``frame_stack`` (observations stacked, 1 = none).
+        (the effort ramp's, or None), ``effort_adapt`` (the adaptive weight's, or None)
+        and ``frame_stack`` (observations stacked, 1 = none).
     """
     # optional (the `train` extra): SB3 loads only when training
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise

@@ -228,8 +228,10 @@ class CoreAccess:
 
     @property
     def last_effort(self) -> np.ndarray:
-        """(n,) the effort of each sub-env's last step (the mean squared applied action; 0
-        after a reset): the reward's effort term without its weight."""
+        """(n,) the effort of each sub-env's last step: the reward's effort term, unweighted.
+
+        The mean squared applied action; 0 after a reset.
+        """
         return self._core.state.effort.copy()
 
     def set_authority(self, *, max_detuning: float | None = None,
