@@ -3,14 +3,16 @@
     python benchmarks/bench_judge.py [--env gear_env/Fixed-test-small-v1] [--repeats 5]
 
 Every score in the benchmark is an episode run by ``agents.evaluation.judge.run_episode``:
-the env's 256 steps, a twin stepped beside them for the closed-loop exponent (two
-``get_state`` and one ``set_state`` per step) and the replays of the engineering KPIs.
+the env's 256 steps, a twin stepped beside them for the closed-loop exponent (renormalised
+in place through ``peek_state``, with no copy of either state per step) and the replays of
+the engineering KPIs.
 One run prints, interleaved over ``--repeats`` and best of them (the machine is shared):
 
 - ``plain episode``: the env's 256 steps under the neutral action, nothing else;
 - ``judged episode``: ``run_episode`` of ``no-control`` on the same seed, and its ratio to
   the plain one;
-- ``EnvState.copy``: one copy of the single env's state, and its part in a judged step;
+- ``EnvState.copy``: one copy of the single env's state (a ``get_state``), against a judged
+  step: the judge made three per step before ``peek_state``;
 - ``deepcopy(rng lists)``: the copy of its generators as ``EnvState.copy`` made it before
   ``gear_env.envs.state.copy_generator`` (``copy.deepcopy`` of the two lists), against
   ``copy_generator`` on the same lists.
@@ -79,8 +81,8 @@ def main() -> None:
     print(f"{'plain episode':<24}{t_plain * 1e3:>11.1f} ms{1.0:>10.2f}")
     print(f"{'judged episode':<24}{t_judged * 1e3:>11.1f} ms{t_judged / t_plain:>10.2f}  "
           f"(vs plain)")
-    print(f"{'EnvState.copy':<24}{t_copy * 1e6:>11.1f} us{3 * t_copy / per_step:>10.2f}  "
-          f"(3 copies / judged step)")
+    print(f"{'EnvState.copy':<24}{t_copy * 1e6:>11.1f} us{t_copy / per_step:>10.2f}  "
+          f"(vs a judged step, {per_step * 1e6:.0f} us)")
     print(f"{'deepcopy(rng lists)':<24}{t_deep * 1e6:>11.1f} us{t_deep / t_gen:>10.2f}  "
           f"(vs copy_generator, {t_gen * 1e6:.1f} us)")
 

@@ -172,7 +172,7 @@ class ClosedLoopTwin:
     def step(self, action, main_state, main_tau: float) -> None:
         """Step the twin under ``action`` and renormalise it against ``main_state``."""
         _, _, terminated, _, _ = self.env.step(action)
-        s = self.u.get_state()
+        s = self.u.peek_state()  # edited in place below: get_state + set_state without copies
         # The distance is that of the 14 states; the window and the last action (the
         # rest of the closed-loop state) are renormalised by the same factor, so the
         # separation stays one tangent vector of the whole closed loop, and for an
@@ -198,7 +198,6 @@ class ClosedLoopTwin:
             s.win[0] = main_state.win[0] + (s.win[0] - main_state.win[0]) * f
             s.a[0] = main_state.a[0] + (s.a[0] - main_state.a[0]) * f
         self._reobserve(s)
-        self.u.set_state(s)
         self.obs = s.obs[0].copy()
 
     @property
@@ -255,9 +254,9 @@ def run_episode(agent, env, seed: int, *, deterministic: bool = True) -> Episode
             ret += float(reward)
             length += 1
             mf = np.asarray(info["mesh_frequencies"], dtype=np.float64).reshape(-1)
-            main_state = u.get_state()
-            step_omegas.append(main_state.omegas_step[0])
-            step_deltas.append(main_state.delta[0])
+            main_state = u.peek_state()  # read before the next step; what is kept is copied
+            step_omegas.append(main_state.omegas_step[0].copy())
+            step_deltas.append(main_state.delta[0].copy())
             if twin.ok and not terminated:
                 twin.step(twin_action, main_state, float(np.sum(2.0 * np.pi / mf)))
             actions.append(np.asarray(action, dtype=np.float64).reshape(-1))
@@ -327,10 +326,10 @@ def _engineering(reference, free, x0, om, dxi, step_omegas, params, diverged,
     r_diverged = False
     while True:
         _, _, terminated, truncated, info = reference.step(neutral)
-        s = ru.get_state()
+        s = ru.peek_state()  # read before the next step; what is kept is copied
         r_om.append(s.omegas[0].copy())
         r_dxi.append(np.broadcast_to(s.dxi[0], s.omegas[0].shape))
-        r_steps.append(s.omegas_step[0])
+        r_steps.append(s.omegas_step[0].copy())
         if terminated or truncated:
             r_diverged = bool(info.get("diverged", False))
             break

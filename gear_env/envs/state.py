@@ -289,6 +289,16 @@ class CoreAccess:
         """
         return self._core.state.copy()
 
+    def peek_state(self) -> EnvState:
+        """The live state itself, not a copy (``get_state`` copies; ``set_state`` copies in).
+
+        For a caller that reads it before the env's next step, or edits its ``x``, ``win``
+        or ``a`` in place and then calls :func:`reobserve` on it: the same as
+        ``get_state``, the edit and ``set_state``, without the two copies. The closed-loop
+        judge (``agents.evaluation.judge``) reads the main env and renormalises its twin so.
+        """
+        return self._core.state
+
 
 class BatchCore:
     """What both step cores (the pair's :class:`Core`, the train's ``TwoStageCore``) share.
