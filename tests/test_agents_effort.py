@@ -21,6 +21,22 @@ CHEAP = {"omega0": 1.2, "max_detuning": 0.01, "variance": 5.22e-5, "steps_per_pe
 TINY = {"n_steps": 16, "batch_size": 64, "policy_kwargs": "dict(net_arch=[8])"}
 
 
+class WeightSpy(BaseCallback):
+    """Appends (steps, config weight, step core weight) at each rollout, after the schedule."""
+
+    def __init__(self, seen: list):
+        super().__init__()
+        self.seen = seen
+
+    def _on_rollout_start(self):
+        native = schedule.native_env(self.training_env)
+        self.seen.append((self.num_timesteps, native.config.effort_weight,
+                          native._core.step_cfg.effort_weight))
+
+    def _on_step(self):
+        return True
+
+
 def test_ramp_weight_is_constant_then_linear_then_constant():
     w = effort.ramp_weight
     assert w(0.0, start=0.01, end=0.1) == 0.01 and w(0.5, start=0.01, end=0.1) == 0.01
@@ -81,22 +97,11 @@ def test_a_run_with_the_ramp_raises_the_weight_and_records_it(tmp_path):
     from agents.learning.training import train
 
     seen = []
-
-    class Spy(BaseCallback):
-        """Reads the weight the training env steps with at each rollout (after the ramp)."""
-
-        def _on_rollout_start(self):
-            native = schedule.native_env(self.training_env)
-            seen.append((self.num_timesteps, native.config.effort_weight,
-                         native._core.step_cfg.effort_weight))
-
-        def _on_step(self):
-            return True
-
     ramp = {"end": 0.1, "begin": 0.25, "until": 0.75}
     res = train("ppo-obs", env_id=ENV, env_kwargs=CHEAP, out=tmp_path / "ramp", timesteps=640,
                 n_envs=4, seed=0, hyperparams={**TINY, "effort_ramp": ramp}, progress_bar=False,
-                tensorboard=False, eval_freq=10**9, save_freq=10**9, extra_callbacks=[Spy()])
+                tensorboard=False, eval_freq=10**9, save_freq=10**9,
+                extra_callbacks=[WeightSpy(seen)])
     steps, weights, core = zip(*seen, strict=True)
     assert weights == core and weights[0] == 0.01 and weights[-1] == 0.1
     for s, w, _ in seen:
@@ -118,16 +123,8 @@ def test_the_ramp_resumes_at_the_weight_of_the_steps_done(tmp_path):
                   tensorboard=False, eval_freq=10**9, save_freq=256)
     train("ppo-obs", timesteps=512, **common)
     seen = []
-
-    class Spy(BaseCallback):
-        def _on_rollout_start(self):
-            seen.append((self.num_timesteps,
-                         schedule.native_env(self.training_env).config.effort_weight))
-
-        def _on_step(self):
-            return True
-
-    res = train("ppo-obs", timesteps=1024, resume=True, extra_callbacks=[Spy()], **common)
+    res = train("ppo-obs", timesteps=1024, resume=True, extra_callbacks=[WeightSpy(seen)],
+                **common)
     assert res.resumed_from is not None and seen[0][0] == 512
     assert seen[0][1] == pytest.approx(effort.ramp_weight(512 / 1024, start=0.01, **ramp))
 
@@ -170,21 +167,10 @@ ADAPT = {"begin": 0.25, "until": 0.75, "window": 16, "rate": 200.0}
 def _adapt_run(tmp_path, timesteps, seen, **kw):
     from agents.learning.training import train
 
-    class Spy(BaseCallback):
-        """The weight the training env steps with at each rollout (after the update)."""
-
-        def _on_rollout_start(self):
-            native = schedule.native_env(self.training_env)
-            seen.append((self.num_timesteps, native.config.effort_weight,
-                         native._core.step_cfg.effort_weight))
-
-        def _on_step(self):
-            return True
-
     return train("ppo-obs", env_id=ENV, env_kwargs=CHEAP, out=tmp_path / "adapt",
                  timesteps=timesteps, n_envs=4, seed=0,
                  hyperparams={**TINY, "effort_adapt": ADAPT}, progress_bar=False,
-                 tensorboard=False, eval_freq=10**9, extra_callbacks=[Spy()], **kw)
+                 tensorboard=False, eval_freq=10**9, extra_callbacks=[WeightSpy(seen)], **kw)
 
 
 @needs_native
