@@ -164,12 +164,12 @@ def test_the_adaptive_weight_is_validated_in_one_sentence():
 ADAPT = {"begin": 0.25, "until": 0.75, "window": 16, "rate": 200.0}
 
 
-def _adapt_run(tmp_path, timesteps, seen, **kw):
+def _adapt_run(tmp_path, timesteps, seen, adapt=ADAPT, **kw):
     from agents.learning.training import train
 
     return train("ppo-obs", env_id=ENV, env_kwargs=CHEAP, out=tmp_path / "adapt",
                  timesteps=timesteps, n_envs=4, seed=0,
-                 hyperparams={**TINY, "effort_adapt": ADAPT}, progress_bar=False,
+                 hyperparams={**TINY, "effort_adapt": adapt}, progress_bar=False,
                  tensorboard=False, eval_freq=10**9, extra_callbacks=[WeightSpy(seen)], **kw)
 
 
@@ -189,8 +189,20 @@ def test_a_run_with_the_adaptive_weight_moves_it_only_in_its_window_and_records_
     assert cfg["curriculum"]["effort_adapt"]["start"] == 0.01
     assert cfg["curriculum"]["effort_adapt"]["rate"] == 200.0
     assert cfg["learned"] == {"training_reads": "observation", "teacher": None, "hybrid": False}
-    state = (tmp_path / "adapt" / "checkpoints" / "effort_adapt_640_steps.json")
-    assert state.is_file() and len(yaml.safe_load(state.read_text())["window"]) == 16
+    import json
+
+    state = json.loads((tmp_path / "adapt" / "checkpoints" / "effort_adapt_640_steps.json")
+                       .read_text())
+    assert len(state["window"]) == 16 and state["best"] > 0
+
+
+@needs_native
+def test_the_saved_state_is_strict_json_before_the_window_first_fills(tmp_path):
+    seen = []
+    _adapt_run(tmp_path, 320, seen, save_freq=320, adapt={**ADAPT, "window": 10_000})
+    text = (tmp_path / "adapt" / "checkpoints" / "effort_adapt_320_steps.json").read_text()
+    assert '"best": null' in text and "Infinity" not in text  # no best yet: null
+    assert {w for _, w, _ in seen} == {0.01}  # and no update without a full window
 
 
 @needs_native

@@ -249,7 +249,8 @@ class EffortAdapt(SettingSchedule):
                 raise ValueError(f"`resume` needs the effort weight's state {str(path)!r} "
                                  f"beside the checkpoint, found none.")
             st = json.loads(path.read_text())
-            self.weight_now, self.best = float(st["weight"]), float(st["best"])
+            self.weight_now = float(st["weight"])
+            self.best = float("inf") if st["best"] is None else float(st["best"])
             self._window.extend(st["window"])
             self._last_update = int(st["steps"])
 
@@ -285,15 +286,17 @@ class EffortAdapt(SettingSchedule):
         r = np.asarray(venv.get_original_reward() if isinstance(venv, VecNormalize)
                        else self.locals["rewards"], dtype=np.float64)
         eff = self._native.last_effort
-        # a reset step (reward 0 at effort 0; a residual of exactly 0 is no orbit's) is skipped
+        # an autoreset step gives reward 0 at effort 0 and is skipped (a real step's residual
+        # is > 0 but on a float-exact orbit, which the Δω noise rules out)
         live = ~((r == 0.0) & (eff == 0.0))
         if live.any():
             self._window.append(float(np.mean(-(r[live] + self.weight_now * eff[live]))))
         if self.save_dir is not None and self.n_calls % self.save_every == 0:
             state = {"steps": int(self.num_timesteps), "weight": self.weight_now,
-                     "best": self.best, "window": list(self._window)}
+                     "best": self.best if np.isfinite(self.best) else None,  # strict JSON
+                     "window": list(self._window)}
             atomic_write_bytes(self.state_path(self.num_timesteps),
-                               json.dumps(state).encode())
+                               json.dumps(state, allow_nan=False).encode())
         return True
 
 
