@@ -10,6 +10,7 @@ from agents.evaluate import SB3Agent  # noqa: E402
 from agents.evaluation.judge import run_episode  # noqa: E402
 from agents.learning import from_scratch  # noqa: E402
 from agents.learning.training import load_hyperparams, train  # noqa: E402
+from gear_env._compat import NATIVE_VECTOR  # noqa: E402
 
 ENV = "gear_env/HelicalGear-v0"
 CHEAP = {"omega0": 1.2, "max_detuning": 0.01, "variance": 5.22e-5, "steps_per_period": 32,
@@ -41,7 +42,13 @@ def test_entries_train_on_the_observation_only():
         from_scratch.check_observation_only("x", {"vec_env_wrapper": "a.B"})
 
 
-@pytest.mark.parametrize("name", sorted(from_scratch.NAMES))
+# sac-obs-economy's effort weight is set on the native vector env while it trains
+# (agents.learning.schedule.native_env), which Gymnasium 0.29 does not have.
+@pytest.mark.parametrize("name", [
+    pytest.param(n, marks=pytest.mark.skipif(
+        n == "sac-obs-economy" and not NATIVE_VECTOR,
+        reason="the adaptive effort weight needs the native vector env (Gymnasium 1.x)"))
+    for n in sorted(from_scratch.NAMES)])
 def test_entry_trains_saves_loads_and_reads_the_observation(tmp_path, name):
     res = train(name, env_id=ENV, env_kwargs=CHEAP, out=tmp_path / name, timesteps=256, n_envs=4,
                 seed=0, hyperparams=TINY[name], progress_bar=False, tensorboard=False,
