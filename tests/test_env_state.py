@@ -197,5 +197,6 @@ def test_copy_generator_is_deepcopy_without_its_pickling(make):
     assert mine.bit_generator is not g.bit_generator
     assert mine.bit_generator.seed_seq is not g.bit_generator.seed_seq
     assert np.array_equal(mine.normal(size=100), ref.normal(size=100))
-    assert [c.random() for c in mine.spawn(2)] == [c.random() for c in ref.spawn(2)]
+    # the seed sequence is copied too (numpy 1.25's deepcopy draws a new one)
+    assert [c.random() for c in mine.spawn(2)] == [c.random() for c in g.spawn(2)]
     assert copy_generator(None) is None

@@ -64,10 +64,11 @@ class BatchStateFields:
 
 
 def copy_generator(g: np.random.Generator | None) -> np.random.Generator | None:
-    """An independent generator in ``g``'s state: ``copy.deepcopy(g)``'s result, faster.
+    """An independent generator in ``g``'s state: the stream of ``copy.deepcopy(g)``, faster.
 
     The bit generator of the same class gets ``g``'s state and a copy of its seed
-    sequence (spawning from either later gives the same children). ``copy.deepcopy`` of
+    sequence, so spawning from either later gives the same children (numpy 1.25's
+    ``copy.deepcopy`` draws a new seed sequence instead). ``copy.deepcopy`` of
     the lists of generators, through pickling, was most of a closed-loop judged step
     (``EnvState.copy`` runs two to three times per step there).
     """
