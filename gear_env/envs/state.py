@@ -68,9 +68,8 @@ def copy_generator(g: np.random.Generator | None) -> np.random.Generator | None:
 
     The bit generator of the same class gets ``g``'s state and a copy of its seed
     sequence, so spawning from either later gives the same children (numpy 1.25's
-    ``copy.deepcopy`` draws a new seed sequence instead). ``copy.deepcopy`` of
-    the lists of generators, through pickling, was most of a closed-loop judged step
-    (``EnvState.copy`` runs two to three times per step there).
+    ``copy.deepcopy`` draws a new seed sequence instead). ``copy.deepcopy`` pickles each
+    generator: 2.8x this copy's time (``benchmarks/bench_judge.py``).
     """
     if g is None:
         return None
