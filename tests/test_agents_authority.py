@@ -127,7 +127,8 @@ def test_the_curriculum_refuses_an_env_without_the_setter():
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     venv = DummyVecEnv([lambda: make_env(ENV, CHEAP)])
-    with pytest.raises(ValueError, match="`env` must wrap the native vector env"):
+    with pytest.raises(ValueError, match=r"^a schedule sets the train env's own setting .* "
+                                         r"got DummyVecEnv; .* needs Gymnasium 1.x\.$"):
         schedule.native_env(venv)
 
 

@@ -233,3 +233,14 @@ def test_the_adaptive_weight_refuses_another_reward_and_a_second_effort_schedule
     with pytest.raises(ValueError, match="needs the env's reward='return', got "
                                          "reward='dispersion'"):
         cb.read_env(env)
+
+
+def test_a_schedule_without_the_native_vector_env_is_refused_in_one_sentence(tmp_path, monkeypatch):
+    # Gymnasium 0.29's path, on any line: SB3's DummyVecEnv has no setter of the weight.
+    from gear_env.envs import sb3 as gear_sb3
+
+    monkeypatch.setattr(gear_sb3, "NATIVE_VECTOR", False)
+    with pytest.raises(ValueError, match=r"^`effort_adapt` sets the train env's own setting .* got "
+                                         r"GearDummyVecEnv; Gymnasium 0.29 has none .* needs "
+                                         r"Gymnasium 1.x\.$"):
+        _adapt_run(tmp_path, 256, [])

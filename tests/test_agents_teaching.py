@@ -22,10 +22,10 @@ FAST_ENV = {"warmup_periods": 20, "steps_per_period": 32}
 OGY = {"episodes": 20}
 
 
-def _imitate(algo, out, *, timesteps, frame_stack=1, teacher_kwargs=None):
+def _imitate(algo, out, *, timesteps, frame_stack=1, teacher_kwargs=None, resume=False):
     pytest.importorskip("imitation", reason="needs the imitation library (agents.teaching.imitation)")
     return train_agent(algo, env_id=ENV_ID, env_kwargs=FAST_ENV, out=out, timesteps=timesteps,
-                       seed=0, progress_bar=False, tensorboard=False,
+                       seed=0, progress_bar=False, tensorboard=False, resume=resume,
                        hyperparams={"n_envs": 2, "imitation": {
                            "bc_epochs": 10, "round_steps": 512, "rampdown_rounds": 2,
                            "frame_stack": frame_stack, "teacher_kwargs": teacher_kwargs or {}}})
@@ -226,3 +226,55 @@ def test_sb3_agent_stacks_frames_as_vecframestack_does():
         stacked, *_ = venv.step(np.zeros((1, 1), np.float32))
     assert not got[0][:, :2 * d].any()  # zeros before the episode's first observation
     venv.close()
+
+
+def test_a_killed_dagger_run_resumes_from_its_last_finished_round(tmp_path, monkeypatch):
+    from imitation.algorithms import dagger
+
+    from agents.evaluate import SB3Agent
+    from agents.teaching.imitation import RESUME_FILE
+
+    whole = _imitate("dagger-ogy", tmp_path / "whole", timesteps=1536, teacher_kwargs=OGY)
+    rounds = sorted(p.name for p in (tmp_path / "whole" / "dagger" / "demos").iterdir())
+    assert rounds == ["round-000", "round-001", "round-002"]
+
+    # killed while round 1 is fitted: its labels are on disk, the saved state is round 0's
+    fit = dagger.SimpleDAggerTrainer.extend_and_update
+    calls = []
+
+    def killed(self, *args, **kwargs):
+        calls.append(self.round_num)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return fit(self, *args, **kwargs)
+
+    monkeypatch.setattr(dagger.SimpleDAggerTrainer, "extend_and_update", killed)
+    out = tmp_path / "killed"
+    with pytest.raises(KeyboardInterrupt):
+        _imitate("dagger-ogy", out, timesteps=1536, teacher_kwargs=OGY)
+    assert (out / "dagger" / "demos" / "round-001").is_dir() and not (out / "model.zip").exists()
+    monkeypatch.setattr(dagger.SimpleDAggerTrainer, "extend_and_update", fit)
+
+    res = _imitate("dagger-ogy", out, timesteps=1536, teacher_kwargs=OGY, resume=True)
+    assert res.resumed_from == out / "dagger" / RESUME_FILE
+    assert res.num_timesteps == whole.num_timesteps  # rounds 1 and 2 collected again, once
+    assert sorted(p.name for p in (out / "dagger" / "demos").iterdir()) == rounds
+    assert yaml.safe_load(res.config_path.read_text())["resumed_from"] == str(res.resumed_from)
+    assert SB3Agent(out).model.num_timesteps == whole.num_timesteps
+
+    with pytest.raises(ValueError, match="`resume` needs the saved state of a killed dagger-ogy run"):
+        _imitate("dagger-ogy", tmp_path / "none", timesteps=512, teacher_kwargs=OGY, resume=True)
+
+
+def test_a_resumed_bc_run_refits_on_its_saved_demonstrations(tmp_path, monkeypatch):
+    from imitation.data import rollout
+
+    first = _imitate("bc-ogy", tmp_path / "bc", timesteps=512, teacher_kwargs=OGY)
+    (tmp_path / "bc" / "model.zip").unlink()  # killed before the model was saved
+
+    def no_teacher(*args, **kwargs):
+        raise AssertionError("a resumed BC run ran the teacher again")
+
+    monkeypatch.setattr(rollout, "generate_trajectories", no_teacher)
+    res = _imitate("bc-ogy", tmp_path / "bc", timesteps=512, teacher_kwargs=OGY, resume=True)
+    assert res.num_timesteps == first.num_timesteps and res.model_path.is_file()

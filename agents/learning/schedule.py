@@ -17,15 +17,25 @@ from stable_baselines3.common.callbacks import BaseCallback
 from gear_env import _validate as v
 
 
-def native_env(venv):
-    """The native vector env under SB3's wrappers (VecNormalize, VecMonitor, the adapter)."""
-    env = venv
+def native_env(venv, schedule: str = "a schedule"):
+    """The native vector env under SB3's wrappers (VecNormalize, VecMonitor, the adapter).
+
+    Args:
+        venv: The train env as SB3 holds it.
+        schedule: What needs it, for the error (e.g. "`effort_adapt`").
+
+    Raises:
+        ValueError: ``venv`` wraps no native vector env (Gymnasium 0.29, where SB3's
+            DummyVecEnv stands in, has none).
+    """
+    env, inner = venv, venv
     while env is not None and not hasattr(env, "set_authority"):
-        env = getattr(env, "venv", None)
+        inner, env = env, getattr(env, "venv", None)
     if env is None:
-        raise ValueError(f"`env` must wrap the native vector env (its set_authority sets the "
-                         f"band), got {type(venv).__name__}; SB3's DummyVecEnv of Gymnasium "
-                         f"0.29 has none.")
+        raise ValueError(f"{schedule} sets the train env's own setting (the band or the effort "
+                         f"weight) through the native vector env, which `env` does not wrap: "
+                         f"got {type(inner).__name__}; Gymnasium 0.29 has none (SB3's "
+                         f"DummyVecEnv stands in), so it needs Gymnasium 1.x.")
     return env
 
 
@@ -65,7 +75,7 @@ class SettingSchedule(BaseCallback, abc.ABC):
         """Read what the schedule needs of the env as built (at the first call)."""
 
     def _init_callback(self) -> None:
-        self._native = native_env(self.training_env)
+        self._native = native_env(self.training_env, type(self).__name__)
         self.read_env(self._native)
 
     def _apply(self) -> None:

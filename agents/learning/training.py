@@ -404,35 +404,10 @@ def train(
     total = meta["n_timesteps"]
     remaining = max(total - int(model.num_timesteps), 0)
     callbacks = [ckpt_cb, eval_cb]
-    curriculum = None
-    if meta["authority"] is not None:
-        # optional (the `train` extra): the curriculum is an SB3 callback
-        from agents.learning import authority, schedule
-
-        spec = authority.check_schedule(meta["authority"])
-        cb = authority.AuthorityCurriculum(total, **spec)
-        callbacks.append(cb)
-        # The task's band, as the train env was built: the run's env_kwargs keep it, so the
-        # model is deployed there (agents.evaluate.MODEL_KEYS).
-        curriculum = authority.record(spec, authority.task_band(schedule.native_env(env).config))
-    if meta["effort_ramp"] is not None:
-        # optional (the `train` extra): the ramp is an SB3 callback
-        from agents.learning import effort, schedule
-
-        spec = effort.check_ramp(meta["effort_ramp"])
-        callbacks.append(effort.EffortRamp(total, **spec))
-        start = schedule.native_env(env).config.effort_weight
-        curriculum = {**(curriculum or {}), **effort.record(spec, start)}
-    if meta["effort_adapt"] is not None:
-        # optional (the `train` extra): the adaptive weight is an SB3 callback
-        from agents.learning import effort, schedule
-
-        spec = effort.check_adapt(meta["effort_adapt"])
-        callbacks.append(effort.EffortAdapt(
-            total, **spec, save_dir=ckpt_dir, save_every=max(meta["save_freq"] // n_envs_, 1),
-            resume_steps=None if resumed_from is None else steps))
-        start = schedule.native_env(env).config.effort_weight
-        curriculum = {**(curriculum or {}), **effort.record_adapt(spec, start)}
+    schedules, curriculum = _setting_schedules(
+        meta, env, total, save_dir=ckpt_dir, save_every=max(meta["save_freq"] // n_envs_, 1),
+        resume_steps=None if resumed_from is None else steps)
+    callbacks += schedules
     # Written now too, so that checkpoints can be evaluated while training runs.
     _write_config(out, _config(algo, env_id, merged_env_kwargs, seed, n_envs_, total, raw, meta,
                                model, None, resumed_from, model_record, curriculum))
@@ -471,6 +446,45 @@ def train(
         train_seconds=train_seconds,
         resumed_from=resumed_from,
     )
+
+
+#: The ``.train.yml`` keys that schedule a setting of the train env while it trains.
+SCHEDULE_KEYS = ("authority", "effort_ramp", "effort_adapt")
+
+
+def _setting_schedules(meta, env, total, *, save_dir, save_every, resume_steps):
+    """The entry's schedules over the train env's own settings, and their config.yml record.
+
+    ``authority`` sets the band, ``effort_ramp`` or ``effort_adapt`` the reward's effort
+    weight: SB3 callbacks over the native vector env (:mod:`agents.learning.schedule`).
+
+    Returns:
+        ``(callbacks, record)``; ``([], None)`` when the entry schedules nothing.
+    """
+    keys = [k for k in SCHEDULE_KEYS if meta[k] is not None]
+    if not keys:
+        return [], None
+    # optional (the `train` extra): the schedules are SB3 callbacks
+    from agents.learning import authority, effort, schedule
+
+    checks = {"authority": authority.check_schedule, "effort_ramp": effort.check_ramp,
+              "effort_adapt": effort.check_adapt}
+    spec = {k: checks[k](meta[k]) for k in keys}  # every spec is validated before the env is read
+    config = schedule.native_env(env, " and ".join(f"`{k}`" for k in keys)).config
+    callbacks, record = [], {}
+    if "authority" in spec:
+        callbacks.append(authority.AuthorityCurriculum(total, **spec["authority"]))
+        # The task's band, as the train env was built: the run's env_kwargs keep it, so the
+        # model is deployed there (agents.evaluate.MODEL_KEYS).
+        record.update(authority.record(spec["authority"], authority.task_band(config)))
+    if "effort_ramp" in spec:
+        callbacks.append(effort.EffortRamp(total, **spec["effort_ramp"]))
+        record.update(effort.record(spec["effort_ramp"], config.effort_weight))
+    if "effort_adapt" in spec:
+        callbacks.append(effort.EffortAdapt(total, **spec["effort_adapt"], save_dir=save_dir,
+                                            save_every=save_every, resume_steps=resume_steps))
+        record.update(effort.record_adapt(spec["effort_adapt"], config.effort_weight))
+    return callbacks, record
 
 
 def _model_record(venv) -> dict[str, Any] | None:
@@ -572,7 +586,9 @@ def main(argv: list[str] | None = None, *, train_fn=None) -> int:
                         help="override yml entries, e.g. learning_rate=1e-3")
     parser.add_argument("--conf-file", default=None, help="another yml in the zoo format")
     parser.add_argument("--resume", action="store_true",
-                        help="continue from the newest checkpoint in OUT/checkpoints")
+                        help="continue a killed run: from the newest checkpoint in "
+                             "OUT/checkpoints (DAgger: its last finished round; BC: its saved "
+                             "demonstrations)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument("--no-tensorboard", action="store_true", help="skip TensorBoard logs")
     args = parser.parse_args(argv)

@@ -23,9 +23,10 @@ from agents.learning.learned import learned_agent
 def train_agent(algo: str, **kwargs) -> training.TrainResult:
     """Train the learned agent ``algo`` with the keywords of ``training.train``.
 
-    BC / DAgger agents (:func:`agents.teaching.imitation.train_imitation`) take no
-    SB3 callbacks, checkpoints or resume: their runs are short and restart from scratch;
-    those keywords are accepted and ignored, and the learning curve is the final point.
+    BC / DAgger agents (:func:`agents.teaching.imitation.train_imitation`) take no SB3
+    callbacks or checkpoints (those keywords are accepted and ignored, and the learning
+    curve is the final point); ``resume`` continues a killed run from its last DAgger
+    round or BC's saved demonstrations.
     """
     method = learned_agent(algo).method
     if method in ("bc", "dagger"):
@@ -33,7 +34,7 @@ def train_agent(algo: str, **kwargs) -> training.TrainResult:
         from agents.teaching.imitation import train_imitation
 
         kept = ("env_id", "env_kwargs", "out", "timesteps", "n_envs", "seed", "hyperparams",
-                "hyperparams_path", "progress_bar", "torch_threads", "verbose")
+                "hyperparams_path", "resume", "progress_bar", "torch_threads", "verbose")
         return train_imitation(algo, **{k: x for k, x in kwargs.items() if k in kept})
     if method == "rlpd":
         # optional (the `train` extra): SB3 and torch load only when an agent is trained

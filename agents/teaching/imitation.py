@@ -35,13 +35,31 @@ its pins; its BC and DAgger run on both lines (checked), installed as
 and ``dagger`` import beyond torch, tqdm and SB3), then ``pip install --no-deps imitation``.
 :data:`INSTALL` is the one line a user gets when it is missing.
 
-Resume: a run is short (minutes) and restarts from scratch (``agents.benchmark`` removes
-a killed run's directory); the learning curve of an imitation run is its final point.
+Resume (``train(..., resume=True)``, ``train.py --resume``): a killed run continues from
+what it last finished, as an SB3 run continues from its newest checkpoint.
+
+- **DAgger** saves, after every round, the student's weights, BC's optimizer, the round
+  number (β's schedule), the labels counted so far, DAgger's generator and torch's
+  generator (BC's batch order) to ``DIR/dagger/resume.pt``, atomically; the round's labels
+  are the library's own files in ``DIR/dagger/demos/round-NNN``. A resumed run drops the
+  files of the round that was cut short, refits from the same state and collects the
+  rounds still owed. Its sub-envs restart their episode streams from a seed drawn from
+  (``seed``, round): the labels it adds are new episodes, not a replay of round 0's, and
+  the run is not bit-identical to one that was never killed (neither is SB3's resume,
+  whose envs restart too).
+- **BC** saves the teacher's demonstrations to ``DIR/bc_demos`` (``imitation``'s
+  ``serialize``) before it fits: a resumed run reuses them and refits (the fit is the
+  short part).
+
+``agents.benchmark`` does not resume a job: it removes a killed run's directory and trains
+it again, so a job's result never depends on where it was killed. The learning curve of
+an imitation run is its final point.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import io
 import os
 import shutil
 import time
@@ -56,11 +74,16 @@ from agents.learning import training, zoo
 from agents.learning.learned import learned_agent, learned_record
 from agents.teaching.demos import make_teacher, make_teacher_venv
 from gear_env import _validate as v
+from gear_env.parallel import atomic_write_bytes
 
 #: How to install the optional ``imitation`` library (its pins exclude gymnasium 1.x).
 INSTALL = ("pip install 'gear-env[imitation]' && pip install --no-deps imitation (imitation "
            "1.0.1 pins gymnasium~=0.29 and stable-baselines3~=2.2.1, so it installs without its "
            "declared deps; the extra brings what its bc and dagger modules import)")
+#: DAgger's resume state, in the run's ``dagger`` directory (module docstring).
+RESUME_FILE = "resume.pt"
+#: BC's demonstrations, in the run directory (``imitation.data.serialize``).
+BC_DEMOS = "bc_demos"
 #: Keys of a yml entry's ``imitation`` mapping, with defaults.
 DEFAULTS = {"bc_epochs": 10, "batch_size": 256, "learning_rate": 1e-3, "round_steps": 2048,
             "rampdown_rounds": 4, "frame_stack": 1, "teacher_kwargs": {}}
@@ -111,6 +134,47 @@ class _ResetTeacher:
         return ResetTeacher(venv)
 
 
+def _checkpointed_dagger():
+    """``SimpleDAggerTrainer`` that writes :data:`RESUME_FILE` after every round."""
+    from imitation.algorithms import dagger  # optional (see INSTALL): only these agents
+
+    class CheckpointedDAgger(dagger.SimpleDAggerTrainer):
+        def extend_and_update(self, bc_train_kwargs=None):
+            round_num = super().extend_and_update(bc_train_kwargs)
+            _save_round(self)
+            return round_num
+
+    return CheckpointedDAgger
+
+
+def _save_round(dag) -> None:
+    import torch  # optional (the `train` extra)
+
+    state = {"round_num": int(dag.round_num), "steps": int(sum(len(t) for t in dag._all_demos)),
+             "policy": dag.bc_trainer.policy.state_dict(),
+             "optimizer": dag.bc_trainer.optimizer.state_dict(),
+             "rng": dag.rng.bit_generator.state, "torch_rng": torch.get_rng_state()}
+    buf = io.BytesIO()
+    torch.save(state, buf)
+    atomic_write_bytes(Path(dag.scratch_dir) / RESUME_FILE, buf.getvalue())
+
+
+def _restore_round(dag, path: Path) -> int:
+    """Load :data:`RESUME_FILE` into ``dag``; drop later rounds' files. Returns its labels."""
+    import torch  # optional (the `train` extra)
+
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    dag.bc_trainer.policy.load_state_dict(state["policy"])
+    dag.bc_trainer.optimizer.load_state_dict(state["optimizer"])
+    dag.rng.bit_generator.state = state["rng"]
+    torch.set_rng_state(state["torch_rng"])
+    dag.round_num = state["round_num"]
+    for d in (Path(dag.scratch_dir) / "demos").glob("round-*"):
+        if int(d.name.split("-")[1]) >= dag.round_num:  # a round cut short: its files go
+            shutil.rmtree(d)
+    return int(state["steps"])
+
+
 def train_imitation(
     algo: str,
     *,
@@ -122,6 +186,7 @@ def train_imitation(
     seed: int = 0,
     hyperparams: Mapping[str, Any] | None = None,
     hyperparams_path: str | os.PathLike | None = None,
+    resume: bool = False,
     progress_bar: bool = False,
     torch_threads: int = 1,
     verbose: int = 0,
@@ -138,6 +203,8 @@ def train_imitation(
         seed: Seeds torch, the sub-envs (``seed + i``) and DAgger's β draws.
         hyperparams: Overrides of entry keys (``imitation`` replaces the whole mapping).
         hyperparams_path: Another yml in the zoo format.
+        resume: Continue a killed run in ``out`` (module docstring): DAgger from its last
+            finished round, BC from its saved demonstrations.
         progress_bar: imitation's progress bars.
         torch_threads: ``torch.set_num_threads``.
         verbose: SB3 verbosity of the PPO holder.
@@ -151,7 +218,7 @@ def train_imitation(
     check_imitation(algo)
     import torch  # optional (the `train` extra): torch loads only when a model is trained
     from imitation.algorithms import bc, dagger  # optional (see INSTALL): only these agents
-    from imitation.data import rollout  # optional (see INSTALL): only these agents
+    from imitation.data import rollout, serialize  # optional (see INSTALL): only these agents
     from imitation.util import logger as imit_logger  # optional (see INSTALL)
     from stable_baselines3.common.utils import set_random_seed  # optional (the `train` extra)
 
@@ -176,9 +243,14 @@ def train_imitation(
     s = imitation_settings(raw)
     policy_kwargs = zoo._eval_python("policy_kwargs", raw.get("policy_kwargs")) or {}
     out = Path(out)
+    saved = out / "dagger" / RESUME_FILE if agent.method == "dagger" else out / BC_DEMOS
+    if resume and not saved.exists():
+        raise ValueError(f"`resume` needs the saved state of a killed {algo} run, "
+                         f"{str(saved)!r}, found none.")
     out.mkdir(parents=True, exist_ok=True)
-    # a run restarts from scratch: DAgger refuses round files of an earlier, killed run
-    shutil.rmtree(out / "dagger", ignore_errors=True)
+    if not resume:  # a new run: DAgger refuses round files of an earlier one
+        shutil.rmtree(out / "dagger", ignore_errors=True)
+        shutil.rmtree(out / BC_DEMOS, ignore_errors=True)
     torch.set_num_threads(v.integer_at_least("torch_threads", torch_threads, 1))
     set_random_seed(seed)
     rng = np.random.default_rng(seed)
@@ -197,21 +269,33 @@ def train_imitation(
                     custom_logger=log)
     fit = {"n_epochs": s["bc_epochs"], "log_rollouts_venv": None, "progress_bar": progress_bar}
     t0 = time.perf_counter()
+    resumed_from = saved if resume else None
     if agent.method == "bc":
-        trajs = rollout.generate_trajectories(
-            teacher, venv, rollout.make_sample_until(min_timesteps=total, min_episodes=n),
-            rng=rng, deterministic_policy=True)
+        if resume:
+            trajs = serialize.load(saved)
+        else:
+            trajs = rollout.generate_trajectories(
+                teacher, venv, rollout.make_sample_until(min_timesteps=total, min_episodes=n),
+                rng=rng, deterministic_policy=True)
+            tmp = out / f".{BC_DEMOS}.tmp"  # written whole, then renamed: never half a file
+            shutil.rmtree(tmp, ignore_errors=True)
+            serialize.save(tmp, trajs)
+            os.replace(tmp, saved)
         steps = sum(len(t) for t in trajs)
         trainer.set_demonstrations(rollout.flatten_trajectories(trajs))
         trainer.train(**fit)
     else:
-        dag = dagger.SimpleDAggerTrainer(
+        dag = _checkpointed_dagger()(
             venv=venv, scratch_dir=str(out / "dagger"), expert_policy=teacher,
             bc_trainer=trainer, rng=rng, custom_logger=log,
             beta_schedule=dagger.LinearBetaSchedule(s["rampdown_rounds"]))
-        dag.train(total, rollout_round_min_episodes=n, rollout_round_min_timesteps=s["round_steps"],
-                  bc_train_kwargs=fit)
-        steps = sum(len(t) for t in dag._all_demos)
+        done = _restore_round(dag, saved) if resume else 0
+        if resume:  # new episodes for the rounds still owed (module docstring)
+            venv.seed(int(np.random.SeedSequence([seed, dag.round_num]).generate_state(1)[0]))
+        if done < total:
+            dag.train(total - done, rollout_round_min_episodes=n,
+                      rollout_round_min_timesteps=s["round_steps"], bc_train_kwargs=fit)
+        steps = sum(len(t) for t in dag._all_demos) if dag._all_demos else done
     seconds = time.perf_counter() - t0
     holder.num_timesteps = steps
     model_path = out / "model.zip"
@@ -226,7 +310,8 @@ def train_imitation(
         "hyperparams": {k: x for k, x in raw.items() if k != "env_kwargs"},
         "normalize": False, "frame_stack": s["frame_stack"],
         "learned": learned_record(algo, merged),
-        "train_seconds": round(seconds, 2), "resumed_from": None,
+        "train_seconds": round(seconds, 2),
+        "resumed_from": None if resumed_from is None else str(resumed_from),
         "versions": {"stable_baselines3": stable_baselines3.__version__,
                      "torch": str(torch.__version__), "imitation": imitation.__version__},
     }
@@ -235,7 +320,7 @@ def train_imitation(
     return training.TrainResult(
         out=out, model_path=model_path, vecnormalize_path=None, config_path=config_path,
         best_dir=out, eval_log=None, tensorboard_dir=out / "tb", num_timesteps=steps,
-        train_seconds=seconds, resumed_from=None)
+        train_seconds=seconds, resumed_from=resumed_from)
 
 
 __all__ = ["DEFAULTS", "INSTALL", "check_imitation", "imitation_available", "imitation_settings",
