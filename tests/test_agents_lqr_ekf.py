@@ -58,3 +58,67 @@ def test_holds_the_orbit_lqr_holds_from_a_clean_x13_sensor(capsys):
     assert out["agent"]["name"] == "lqr-ekf" and out["agent"]["reads"] == "model"
     # --agent-kwargs is for the controllers that take options: lqr-ekf does, lqr does not
     assert main(["--agent", "lqr", "--agent-kwargs", "radius=0.1"]) == 2
+
+
+def _toy_orbit():
+    """A period-2 linear map in 3 states, one direction unstable (|μ| = 2.9 per cycle)."""
+    from types import SimpleNamespace
+
+    from agents.controllers.privileged import _lqr_gains
+
+    rng = np.random.default_rng(7)
+    jac = np.array([[[1.6, 0.2, 0.0], [0.1, 0.5, 0.2], [0.0, -0.3, 0.4]],
+                    [[1.7, -0.1, 0.1], [0.2, 0.6, 0.0], [0.1, 0.2, 0.3]]])
+    orbit = SimpleNamespace(period=2, jacobians=jac, points=np.zeros((2, 3)),
+                            d_omega=rng.normal(0.0, 1.0, (2, 3)))
+    b_action = np.array([[0.5, 0.1, 0.0], [0.4, -0.2, 0.1]])
+    return orbit, b_action, _lqr_gains(orbit, b_action, 1.0)
+
+
+def test_the_lqg_floor_is_what_the_filtered_closed_loop_spends():
+    from agents.controllers.lqr_ekf import lqg_floor
+
+    orbit, b_action, gains = _toy_orbit()
+    q, sigma = 0.01, 0.3
+    floor = lqg_floor(orbit, b_action, gains, process_variance=q, sensor_noise=sigma, observe=0)
+    # Monte Carlo of the same loop: 256 trajectories, the Kalman filter run step by step
+    rng = np.random.default_rng(0)
+    m, steps = 256, 4000
+    x, xhat = np.zeros((m, 3)), np.zeros((m, 3))
+    cov = np.eye(3) * 1e-4
+    acts, devs, errs = [], [], []
+    for k in range(steps):
+        i = k % 2
+        y = x[:, 0] + rng.normal(0.0, sigma, m)
+        s = cov[0, 0] + sigma ** 2
+        g = cov[:, 0] / s
+        xhat = xhat + np.outer(y - xhat[:, 0], g)
+        cov = cov - np.outer(g, cov[0])
+        a = xhat @ gains[i]
+        if k >= 400:
+            acts.append(np.mean(a ** 2))
+            devs.append(np.mean(np.sum(x ** 2, axis=1)))
+            errs.append(np.mean(np.sum((xhat - x) ** 2, axis=1)))
+        w = rng.normal(0.0, np.sqrt(q), m)
+        jac = orbit.jacobians[i]
+        x = x @ jac.T + np.outer(a, b_action[i]) + np.outer(w, orbit.d_omega[i])
+        xhat = xhat @ jac.T + np.outer(a, b_action[i])
+        cov = jac @ cov @ jac.T + q * np.outer(orbit.d_omega[i], orbit.d_omega[i])
+    mc = np.sqrt([np.mean(acts), np.mean(devs), np.mean(errs)])
+    np.testing.assert_allclose([floor.rms_action, floor.rms_deviation, floor.rms_error], mc,
+                               rtol=0.03)
+    # noise-free, nothing to hold against; the floor grows with the sensor's noise
+    quiet = lqg_floor(orbit, b_action, gains, process_variance=0.0, sensor_noise=0.0, observe=0)
+    assert quiet.rms_action < 1e-6
+    noisier = lqg_floor(orbit, b_action, gains, process_variance=q, sensor_noise=2 * sigma,
+                        observe=0)
+    assert noisier.rms_action > floor.rms_action
+
+
+def test_the_lqg_floor_refuses_gains_that_do_not_stabilise():
+    from agents.controllers.lqr_ekf import lqg_floor
+
+    orbit, b_action, gains = _toy_orbit()
+    with pytest.raises(ValueError, match="`gains` must stabilise the orbit"):
+        lqg_floor(orbit, b_action, np.zeros_like(gains), process_variance=0.01,
+                  sensor_noise=0.3, observe=0, max_cycles=2000)

@@ -29,6 +29,7 @@ agent.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -177,3 +178,88 @@ def estimate_errors(env, *, steps: int, seed: int, action_seed: int) -> np.ndarr
         errors[k] = np.linalg.norm(ctrl.xhat - env.unwrapped.state)
         obs, *_ = env.step(rng.uniform(-1.0, 1.0, size=shape).astype(np.float32))
     return errors
+
+
+@dataclasses.dataclass(frozen=True)
+class LQGFloor:
+    """The stationary linear-Gaussian closed loop of :func:`lqg_floor` (RMS over the orbit).
+
+    Attributes:
+        rms_action: √E a², in band units (the band allows at most 1).
+        rms_deviation: √E ‖δx‖², the state's distance from the orbit.
+        rms_error: √E ‖x̂ − x‖², the optimal filter's error.
+        cycles: Sweeps around the orbit until stationary.
+    """
+
+    rms_action: float
+    rms_deviation: float
+    rms_error: float
+    cycles: int
+
+
+def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_variance: float,
+              sensor_noise: float, observe: int = X13, rtol: float = 1e-10,
+              max_cycles: int = 100_000) -> LQGFloor:
+    """The least action power that holds ``orbit`` from a noisy reading of one state.
+
+    The linearised orbit δx_{k+1} = A_i δx_k + b_i a_k + b_Ω,i w_k (i = k mod p, w ~ N(0,
+    ``process_variance``), the mesh-frequency noise), observed as y_k = δx_k[observe] + v_k
+    (v ~ N(0, ``sensor_noise``²)), is held by a = K_i x̂ with x̂ the Kalman filter's
+    estimate (the optimal one here). The filter's covariance follows the periodic Riccati
+    recursion, and the estimate's covariance X the closed loop A_i + b_i K_i driven by the
+    innovations:
+
+        P⁺ = P⁻ − P⁻hhᵀP⁻ / s,   s = hᵀP⁻h + σ²,   X ← X + s l lᵀ (l = P⁻h / s),
+        P⁻ ← A P⁺ Aᵀ + q b_Ω b_Ωᵀ,   X ← (A + bK) X (A + bK)ᵀ.
+
+    Then E a² = K X Kᵀ and E ‖δx‖² = tr(X + P⁺). With the gains of a large action weight
+    (``agents.controllers.privileged._lqr_gains``, which at this orbit's scale are the
+    minimum-energy gains whatever the weight), this is the LQG optimum. No causal law that
+    reads the same observation holds the linearised orbit, in the stationary regime, with
+    less action power. A band |a| ≤ 1 allows E a² ≤ 1, so ``rms_action > 1`` means no
+    observation-reading controller can hold this orbit there.
+
+    Args:
+        orbit: A ``gear_env.analysis.upo`` orbit (``period``, ``jacobians``, ``d_omega``).
+        b_action: (p, n) the map's derivative in the action at each point.
+        gains: (p, n) the feedback gains K_i.
+        process_variance: Variance of the mesh-frequency noise per period.
+        sensor_noise: The sensor's σ (> 0 keeps the recursion regular; 0 is floored at 1e-9).
+        observe: Index of the observed state (x13).
+        rtol: Stop when a cycle changes every RMS by less than this, relatively.
+        max_cycles: Raise when not stationary after this many cycles.
+
+    Raises:
+        ValueError: If the closed loop does not settle (an unstabilised orbit).
+    """
+    q = v.nonnegative("process_variance", process_variance)
+    r = max(v.nonnegative("sensor_noise", sensor_noise), 1e-9) ** 2
+    p, n = int(orbit.period), np.shape(orbit.jacobians)[-1]
+    h = np.zeros(n)
+    h[observe] = 1.0
+    cov, est = np.eye(n) * 1e-4, np.zeros((n, n))
+    max_cycles = v.integer_at_least("max_cycles", max_cycles, 1)
+    with np.errstate(over="ignore", invalid="ignore"):  # an unstable loop overflows: refused below
+        last = None
+        for cycle in range(1, max_cycles + 1):
+            acts, devs, errs = [], [], []
+            for i in range(p):
+                s = float(h @ cov @ h) + r
+                gain = cov @ h / s
+                post = cov - np.outer(gain, h @ cov)
+                post = 0.5 * (post + post.T)
+                est = est + s * np.outer(gain, gain)
+                acts.append(float(gains[i] @ est @ gains[i]))
+                devs.append(float(np.trace(est + post)))
+                errs.append(float(np.trace(post)))
+                a, closed = orbit.jacobians[i], orbit.jacobians[i] + np.outer(b_action[i], gains[i])
+                est = closed @ est @ closed.T
+                cov = a @ post @ a.T + q * np.outer(orbit.d_omega[i], orbit.d_omega[i])
+            now = np.sqrt([np.mean(acts), np.mean(devs), np.mean(errs)])
+            if not np.all(np.isfinite(now)):
+                break
+            if last is not None and np.all(np.abs(now - last) <= rtol * np.maximum(np.abs(now), 1e-300)):
+                return LQGFloor(float(now[0]), float(now[1]), float(now[2]), cycle)
+            last = now
+    raise ValueError(f"`gains` must stabilise the orbit for the LQG floor: the closed loop did "
+                     f"not settle in {max_cycles} cycles.")
