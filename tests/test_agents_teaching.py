@@ -229,7 +229,7 @@ def test_sb3_agent_stacks_frames_as_vecframestack_does():
 
 
 def test_a_killed_dagger_run_resumes_from_its_last_finished_round(tmp_path, monkeypatch):
-    from imitation.algorithms import dagger
+    dagger = pytest.importorskip("imitation.algorithms.dagger", reason="needs the imitation library")
 
     from agents.evaluate import SB3Agent
     from agents.teaching.imitation import RESUME_FILE
@@ -267,7 +267,7 @@ def test_a_killed_dagger_run_resumes_from_its_last_finished_round(tmp_path, monk
 
 
 def test_a_resumed_bc_run_refits_on_its_saved_demonstrations(tmp_path, monkeypatch):
-    from imitation.data import rollout
+    rollout = pytest.importorskip("imitation.data.rollout", reason="needs the imitation library")
 
     first = _imitate("bc-ogy", tmp_path / "bc", timesteps=512, teacher_kwargs=OGY)
     (tmp_path / "bc" / "model.zip").unlink()  # killed before the model was saved
