@@ -172,6 +172,11 @@ def test_a_learned_run_is_restored_with_its_curve_and_only_at_its_own_budget(tmp
               runs=tmp_path / "runs")
     bm.run_benchmark(tmp_path, budgets={"sac": 2112}, **kw)
     published = (tmp_path / "results.json").read_bytes()
+    # Resumed under another --runs, its job files are the same jobs: nothing reruns.
+    bm.run_benchmark(tmp_path, budgets={"sac": 2112}, resume=True,
+                     **{**kw, "runs": tmp_path / "elsewhere"})
+    assert json.loads((tmp_path / "timing.json").read_text())["calls"][-1]["jobs_run"] == 0
+    assert (tmp_path / "results.json").read_bytes() == published
     shutil.rmtree(tmp_path / "jobs")
     shutil.rmtree(tmp_path / "runs")  # the trained model is not needed to restore its job
     again = bm.run_benchmark(tmp_path, budgets={"sac": 2112}, resume=True, **kw)

@@ -481,6 +481,8 @@ def _load_done(jobs_dir: Path, specs: Sequence[Mapping[str, Any]]) -> dict[int, 
                 rec = json.loads(f.read_text())
             except json.JSONDecodeError:
                 continue  # cannot happen with atomic writes; recompute if it does
-            if rec.get("spec_hash") == _spec_hash(s):
+            # The runs directory says where the model was kept, not what it scored: a job
+            # trained under another --runs is the same job.
+            if rec.get("spec_hash") == _spec_hash({**s, "run_dir": rec.get("run_dir")}):
                 done[i] = rec
     return done
