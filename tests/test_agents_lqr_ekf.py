@@ -107,6 +107,18 @@ def test_the_lqg_floor_is_what_the_filtered_closed_loop_spends():
     mc = np.sqrt([np.mean(acts), np.mean(devs), np.mean(errs)])
     np.testing.assert_allclose([floor.rms_action, floor.rms_deviation, floor.rms_error], mc,
                                rtol=0.03)
+    # with the true state (no filter): the same loop on a = K x, and less action
+    true = lqg_floor(orbit, b_action, gains, process_variance=q, sensor_noise=sigma, observe=None)
+    x, acts = np.zeros((m, 3)), []
+    for k in range(steps):
+        i = k % 2
+        a = x @ gains[i]
+        if k >= 400:
+            acts.append(np.mean(a ** 2))
+        x = (x @ orbit.jacobians[i].T + np.outer(a, b_action[i])
+             + np.outer(rng.normal(0.0, np.sqrt(q), m), orbit.d_omega[i]))
+    assert true.rms_error == 0.0 and true.rms_action < floor.rms_action
+    assert true.rms_action == pytest.approx(np.sqrt(np.mean(acts)), rel=0.03)
     # noise-free, nothing to hold against; the floor grows with the sensor's noise
     quiet = lqg_floor(orbit, b_action, gains, process_variance=0.0, sensor_noise=0.0, observe=0)
     assert quiet.rms_action < 1e-6

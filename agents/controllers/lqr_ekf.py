@@ -198,7 +198,7 @@ class LQGFloor:
 
 
 def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_variance: float,
-              sensor_noise: float, observe: int = X13, rtol: float = 1e-10,
+              sensor_noise: float, observe: int | None = X13, rtol: float = 1e-10,
               max_cycles: int = 100_000) -> LQGFloor:
     """The least action power that holds ``orbit`` from a noisy reading of one state.
 
@@ -225,7 +225,9 @@ def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_varianc
         gains: (p, n) the feedback gains K_i.
         process_variance: Variance of the mesh-frequency noise per period.
         sensor_noise: The sensor's σ (> 0 keeps the recursion regular; 0 is floored at 1e-9).
-        observe: Index of the observed state (x13).
+        observe: Index of the observed state (x13), or None for the true state: then there
+            is no filter (x̂ = x, ``sensor_noise`` unused), and the floor is what holding
+            the orbit costs against the mesh-frequency noise alone.
         rtol: Stop when a cycle changes every RMS by less than this, relatively.
         max_cycles: Raise when not stationary after this many cycles.
 
@@ -236,25 +238,35 @@ def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_varianc
     r = max(v.nonnegative("sensor_noise", sensor_noise), 1e-9) ** 2
     p, n = int(orbit.period), np.shape(orbit.jacobians)[-1]
     h = np.zeros(n)
-    h[observe] = 1.0
+    if observe is not None:
+        h[observe] = 1.0
     cov, est = np.eye(n) * 1e-4, np.zeros((n, n))
+    if observe is None:  # the true state: no error left to filter
+        cov = np.zeros((n, n))
     max_cycles = v.integer_at_least("max_cycles", max_cycles, 1)
     with np.errstate(over="ignore", invalid="ignore"):  # an unstable loop overflows: refused below
         last = None
         for cycle in range(1, max_cycles + 1):
             acts, devs, errs = [], [], []
             for i in range(p):
-                s = float(h @ cov @ h) + r
-                gain = cov @ h / s
-                post = cov - np.outer(gain, h @ cov)
-                post = 0.5 * (post + post.T)
-                est = est + s * np.outer(gain, gain)
+                if observe is None:
+                    post = cov
+                else:
+                    s = float(h @ cov @ h) + r
+                    gain = cov @ h / s
+                    post = cov - np.outer(gain, h @ cov)
+                    post = 0.5 * (post + post.T)
+                    est = est + s * np.outer(gain, gain)
                 acts.append(float(gains[i] @ est @ gains[i]))
                 devs.append(float(np.trace(est + post)))
                 errs.append(float(np.trace(post)))
                 a, closed = orbit.jacobians[i], orbit.jacobians[i] + np.outer(b_action[i], gains[i])
-                est = closed @ est @ closed.T
-                cov = a @ post @ a.T + q * np.outer(orbit.d_omega[i], orbit.d_omega[i])
+                kick = q * np.outer(orbit.d_omega[i], orbit.d_omega[i])
+                if observe is None:  # the noise enters the (known) state itself
+                    est = closed @ est @ closed.T + kick
+                else:
+                    est = closed @ est @ closed.T
+                    cov = a @ post @ a.T + kick
             now = np.sqrt([np.mean(acts), np.mean(devs), np.mean(errs)])
             if not np.all(np.isfinite(now)):
                 break

@@ -1,0 +1,37 @@
+"""benchmarks/effort_floor.py: a run scored against the floor, its table and its bad input."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "effort_floor.py"
+sys.path.insert(0, str(SCRIPT.parent))  # the script imports its sibling _results
+_spec = importlib.util.spec_from_file_location("effort_floor", SCRIPT)
+ef = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(ef)
+
+
+def test_an_lqr_run_is_scored_against_the_floor_at_its_omega0():
+    cell = ef.score_run("gear_env/Fixed-test-small-v1", "lqr", "lqr", 1, 2_000_000, {})
+    (ep,) = cell["episodes"]
+    assert ep["omega0"] == pytest.approx(1.2) and ep["floor_period"] == 4
+    assert ep["floor"] == pytest.approx(0.110, abs=0.001)  # lqg_floor, true state, period 4
+    assert ep["regular"] and 0 < ep["held_effort"] <= 1 and 0 < ep["effort"] <= 1
+    s = ef.summary(cell)
+    assert s["ratio"] == pytest.approx(s["held"] / s["floor"])
+    row = ef.table({"cells": {"k": cell}}).splitlines()[-1]
+    assert row.startswith("| Fixed-test-small-v1 | lqr | 1 | 1.00 |") and row.endswith("x |")
+    json.dumps(cell, allow_nan=False)  # strict JSON
+
+
+def test_no_runs_is_one_sentence_and_exit_2(tmp_path):
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--runs", str(tmp_path), "--out",
+                           str(tmp_path / "o.json")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "holds no run of 'sac-obs-economy'" in proc.stderr
+    assert "Traceback" not in proc.stderr
