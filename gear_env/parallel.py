@@ -11,6 +11,8 @@ Backends:
 
 - ``"local"`` (default): processes on this machine, a ``ProcessPoolExecutor`` with a
   *spawn* context (no fork of a process that holds numba or torch threads); no service.
+  A worker ends within a second of its caller's death, however the caller was killed,
+  so a killed run leaves no job running beside its ``--resume``.
 - ``"ray"``: Ray tasks. Without ``address``, ``ray.init()`` starts a private local Ray
   with ``workers`` CPUs; ``address="auto"`` or ``"HOST:PORT"`` joins a running
   cluster (``ray start --head``). Ray does the scheduling; nothing here re-implements it.
@@ -71,10 +73,30 @@ def _single_thread() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int | None = None) -> None:
     os.environ["NUMBA_NUM_THREADS"] = "1"
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["MKL_NUM_THREADS"] = "1"
+    if parent is not None:
+        import threading
+
+        threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True,
+                         name="exit-with-parent").start()
+
+
+def _exit_with_parent(parent: int, poll: float = 0.5) -> None:
+    """End this worker once the process that started it is gone.
+
+    A parent killed by a signal (``kill``, a scheduler's SIGTERM) runs no cleanup, and a
+    ``ProcessPoolExecutor`` worker would finish its job regardless, still writing that
+    job's files while a ``--resume`` of the same grid writes them too. An orphan is
+    re-parented, so ``os.getppid()`` changes; this thread then exits the worker.
+    """
+    import time
+
+    while os.getppid() == parent:
+        time.sleep(poll)
+    os._exit(1)
 
 
 def call_job(fn: Callable[..., Any], kwargs: Mapping[str, Any]) -> Any:
@@ -189,7 +211,8 @@ def _run_local(fn, jobs, workers, results, bar, on_result) -> None:
             bar.update(1)
         return
     ctx = mp.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init) as pool:
+    with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_worker_init,
+                             initargs=(os.getpid(),)) as pool:
         pending = {pool.submit(call_job, fn, job): i for i, job in enumerate(jobs)}
         try:
             while pending:

@@ -113,3 +113,62 @@ def test_a_diverging_cell_is_marked_not_raised():
 def test_bad_backend_or_address_is_one_sentence(backend, address, match):
     with pytest.raises(ValueError, match=match):
         parallel.run_jobs(_job, [{"x": 0, "seed": 0}], backend=backend, address=address)
+
+
+_DRIVER = """
+import os, sys, time
+sys.path.insert(0, {here!r})
+from gear_env import parallel
+
+
+def job(*, i, pids):
+    with open(os.path.join(pids, str(i)), "w") as f:
+        f.write(str(os.getpid()))
+    time.sleep(120)
+
+
+if __name__ == "__main__":
+    parallel.run_jobs(job, [dict(i=i, pids=sys.argv[1]) for i in range(2)], workers=2,
+                      progress=False)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(os.name != "posix", reason="signals and re-parenting are POSIX's")
+def test_local_workers_end_when_the_caller_is_killed(tmp_path):
+    # A killed benchmark must not leave workers training into the runs directory that
+    # its --resume then writes too.
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script, pids = tmp_path / "driver.py", tmp_path / "pids"
+    pids.mkdir()
+    script.write_text(_DRIVER.format(here=str(Path(parallel.__file__).parents[1])))
+    proc = subprocess.Popen([sys.executable, str(script), str(pids)])
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(pids.iterdir())) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        workers = [int(f.read_text()) for f in pids.iterdir()]
+        assert len(workers) == 2
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+        deadline = time.monotonic() + 20
+        while any(map(_alive, workers)) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not any(map(_alive, workers)), "a worker outlived its killed caller"
+    finally:
+        proc.kill()
+        for pid in filter(_alive, workers):
+            os.kill(pid, signal.SIGKILL)
