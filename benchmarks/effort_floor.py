@@ -127,13 +127,19 @@ def main(argv=None) -> int:
     p.add_argument("--runs", default="runs/benchmark",
                    help="agents.benchmark's --runs: RUNS/<split>/<agent>/seed*/ (default runs/benchmark)")
     p.add_argument("--agent", default="sac-obs-economy", help="the learned agent's runs to score")
-    p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--out", default="docs/results/effort_floor.json")
+    p.add_argument("--episodes", type=int, default=10,
+                   help="held-out test episodes per run, from the split's eval seed "
+                        "(default 10, the benchmark's)")
+    p.add_argument("--out", default="docs/results/effort_floor.json",
+                   help="the results file, written atomically after each cell and resumed from "
+                        "(default docs/results/effort_floor.json)")
     p.add_argument("--table", action="store_true", help="print the results file as a Markdown table and exit")
     args = p.parse_args(argv)
     if args.episodes < 1:
         p.error(f"--episodes must be at least 1, got {args.episodes}")
     if args.table:
+        if not os.path.isfile(args.out):
+            p.error(f"--out {args.out!r} does not exist: expected a results file of this script")
         with open(args.out) as fh:
             data = json.load(fh)
         print(f"Held-phase effort (mean a² of the last {data['held']} steps of each regular "
