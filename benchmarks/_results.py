@@ -1,4 +1,4 @@
-"""What the results scripts share: the atomic write and the Markdown table of their cells."""
+"""What the results scripts share: the atomic write and read of their file, and its Markdown table."""
 
 from __future__ import annotations
 
@@ -12,6 +12,18 @@ def write_atomic(path: str, data: dict) -> None:
     with open(tmp, "w") as fh:
         json.dump(data, fh, indent=1)
     os.replace(tmp, path)
+
+
+def read_results(parser, path: str) -> dict:
+    """The results file at ``path`` (``--out``), or ``parser.error``: one sentence, exit 2."""
+    try:
+        with open(path) as fh:
+            return json.load(fh)
+    except FileNotFoundError:
+        parser.error(f"--out {path!r} does not exist: expected the results file this script writes")
+    except (OSError, json.JSONDecodeError) as exc:
+        parser.error(f"--out {path!r} is not a results file of this script ({exc})")
+    raise AssertionError  # parser.error exits
 
 
 def table(data: dict) -> str:

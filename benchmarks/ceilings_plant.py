@@ -20,7 +20,7 @@ import json
 import os
 import sys
 
-from _results import score_cell, table
+from _results import read_results, score_cell, table
 
 PLANT = "gear_env/Plant-test-v0"
 # label: (env id, env keywords)
@@ -63,8 +63,7 @@ def main(argv=None) -> int:
                    help="print the results file as a Markdown table and exit")
     args = p.parse_args(argv)
     if args.table:
-        with open(args.out) as fh:
-            data = json.load(fh)
+        data = read_results(p, args.out)
         print(f"Closed-loop regular fraction (mean effort), {data['episodes']} episodes from "
               f"seed {data['seed']} (python benchmarks/ceilings_plant.py):\n")
         print(table(data))

@@ -30,7 +30,7 @@ import os
 import sys
 from pathlib import Path
 
-from _results import write_atomic
+from _results import read_results, write_atomic
 
 SPLITS = ("gear_env/Fixed-test-small-v1", "gear_env/Windows-extrap-small-v1")
 #: Steps at the end of a regular episode taken as its held phase (of 256).
@@ -138,10 +138,7 @@ def main(argv=None) -> int:
     if args.episodes < 1:
         p.error(f"--episodes must be at least 1, got {args.episodes}")
     if args.table:
-        if not os.path.isfile(args.out):
-            p.error(f"--out {args.out!r} does not exist: expected a results file of this script")
-        with open(args.out) as fh:
-            data = json.load(fh)
+        data = read_results(p, args.out)
         print(f"Held-phase effort (mean a² of the last {data['held']} steps of each regular "
               f"episode) against the true-state floor, {data['episodes']} episodes per run "
               f"(python benchmarks/effort_floor.py):\n")

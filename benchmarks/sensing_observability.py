@@ -35,7 +35,7 @@ import json
 import os
 import sys
 
-from _results import score_cell, table, write_atomic
+from _results import read_results, score_cell, table, write_atomic
 
 ENV_ID = "gear_env/Sensing-test-small-v1"
 SIGMAS = (0.0, 0.005, 0.01, 0.02, 0.04)
@@ -149,8 +149,7 @@ def main(argv=None) -> int:
     if args.episodes < 1:
         p.error(f"--episodes must be at least 1, got {args.episodes}")
     if args.table:
-        with open(args.out) as fh:
-            data = json.load(fh)
+        data = read_results(p, args.out)
         print(f"Closed-loop regular fraction (mean effort) on {ENV_ID} at sensor noise σ, "
               f"{data['episodes']} episodes from seed {data['seed']} "
               f"(python benchmarks/sensing_observability.py):\n")

@@ -35,3 +35,15 @@ def test_no_runs_is_one_sentence_and_exit_2(tmp_path):
                            str(tmp_path / "o.json")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "holds no run of 'sac-obs-economy'" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("script", ["effort_floor.py", "sensing_observability.py", "ceilings_plant.py"])
+def test_table_without_its_results_file_is_one_sentence_and_exit_2(tmp_path, script):
+    bad = tmp_path / "o.json"
+    for content in (None, "{not json"):
+        if content is not None:
+            bad.write_text(content)
+        proc = subprocess.run([sys.executable, str(SCRIPT.parent / script), "--table", "--out", str(bad)],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2 and f"--out '{bad}'" in proc.stderr
+        assert "Traceback" not in proc.stderr
