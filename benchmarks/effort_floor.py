@@ -77,7 +77,7 @@ def score_run(env_id: str, name: str, agent, episodes: int, seed: int, cache: di
     rows = []
     for e, f in zip(res.per_episode, floors, strict=True):
         a = np.clip(np.asarray(e.actions, dtype=np.float64), -1.0, 1.0)
-        regular = bool(np.isfinite(e.closed_loop_lyapunov) and e.closed_loop_lyapunov < 0)
+        regular = e.regular
         rows.append({"seed": e.seed, "omega0": float(e.omega0[0]), "regular": regular,
                      "effort": float(e.effort),
                      "held_effort": float(np.mean(a[-HELD:] ** 2)) if regular else None,
@@ -108,13 +108,8 @@ def table(data: dict) -> str:
     for (env_id, agent), cells in groups.items():
         reg = sum(c["regular_fraction"] for c in cells) / len(cells)
         eff = sum(c["mean_effort"] for c in cells) / len(cells)
-        held = [r for c in cells for r in c["episodes"] if r["regular"] and r["floor"] is not None]
-        if held:
-            h = sum(r["held_effort"] for r in held) / len(held)
-            f = sum(r["floor"] for r in held) / len(held)
-            tail = f"{h:.3f} | {f:.3f} | {h / f:.2f}x"
-        else:
-            tail = "– | – | –"
+        s = summary({"episodes": [r for c in cells for r in c["episodes"]]})  # runs pooled
+        tail = "– | – | –" if s["held"] is None else f"{s['held']:.3f} | {s['floor']:.3f} | {s['ratio']:.2f}x"
         lines.append(f"| {env_id.split('/')[-1]} | {agent} | {len(cells)} | {reg:.2f} | {eff:.3f} | "
                      f"{tail} |")
     return "\n".join(lines)

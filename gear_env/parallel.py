@@ -73,15 +73,14 @@ def _single_thread() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
-def _worker_init(parent: int | None = None) -> None:
+def _worker_init(parent: int) -> None:
+    import threading
+
     os.environ["NUMBA_NUM_THREADS"] = "1"
     os.environ["OMP_NUM_THREADS"] = "1"
     os.environ["MKL_NUM_THREADS"] = "1"
-    if parent is not None:
-        import threading
-
-        threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True,
-                         name="exit-with-parent").start()
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True,
+                     name="exit-with-parent").start()
 
 
 def _exit_with_parent(parent: int, poll: float = 0.5) -> None:

@@ -240,9 +240,8 @@ def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_varianc
     h = np.zeros(n)
     if observe is not None:
         h[observe] = 1.0
-    cov, est = np.eye(n) * 1e-4, np.zeros((n, n))
-    if observe is None:  # the true state: no error left to filter
-        cov = np.zeros((n, n))
+    est = np.zeros((n, n))
+    cov = np.zeros((n, n)) if observe is None else np.eye(n) * 1e-4  # true state: nothing to filter
     max_cycles = v.integer_at_least("max_cycles", max_cycles, 1)
     with np.errstate(over="ignore", invalid="ignore"):  # an unstable loop overflows: refused below
         last = None

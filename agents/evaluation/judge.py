@@ -120,6 +120,11 @@ class Episode:
         """The exponent that decides "regular": the closed-loop one."""
         return self.closed_loop_lyapunov
 
+    @property
+    def regular(self) -> bool:
+        """The episode ended periodic: a finite closed-loop λ < 0 (``regular_fraction``)."""
+        return math.isfinite(self.closed_loop_lyapunov) and self.closed_loop_lyapunov < 0.0
+
 
 def _reset_agent(agent, seed: int, reset_info: Mapping[str, Any]) -> None:
     if hasattr(agent, "reset"):

@@ -255,7 +255,7 @@ def evaluate(
     return EvaluationResult(
         mean_return=float(rets.mean()),
         std_return=float(rets.std()),
-        regular_fraction=float(np.mean([math.isfinite(x) and x < 0.0 for x in closed])),
+        regular_fraction=float(np.mean([e.regular for e in eps])),
         mean_lyapunov=_mean_finite(closed),
         open_loop_regular_fraction=float(np.mean([math.isfinite(x) and x < 0.0
                                                   for x in opened])),
