@@ -86,7 +86,7 @@ def test_the_lqg_floor_is_what_the_filtered_closed_loop_spends():
     m, steps = 256, 4000
     x, xhat = np.zeros((m, 3)), np.zeros((m, 3))
     cov = np.eye(3) * 1e-4
-    acts, devs, errs = [], [], []
+    acts, devs, errs, phase = [], [], [], [[], []]
     for k in range(steps):
         i = k % 2
         y = x[:, 0] + rng.normal(0.0, sigma, m)
@@ -97,6 +97,7 @@ def test_the_lqg_floor_is_what_the_filtered_closed_loop_spends():
         a = xhat @ gains[i]
         if k >= 400:
             acts.append(np.mean(a ** 2))
+            phase[i].append(np.mean(a ** 2))
             devs.append(np.mean(np.sum(x ** 2, axis=1)))
             errs.append(np.mean(np.sum((xhat - x) ** 2, axis=1)))
         w = rng.normal(0.0, np.sqrt(q), m)
@@ -107,6 +108,9 @@ def test_the_lqg_floor_is_what_the_filtered_closed_loop_spends():
     mc = np.sqrt([np.mean(acts), np.mean(devs), np.mean(errs)])
     np.testing.assert_allclose([floor.rms_action, floor.rms_deviation, floor.rms_error], mc,
                                rtol=0.03)
+    # the costliest phase's RMS action: the larger of the two phases' powers
+    assert floor.peak_rms_action == pytest.approx(np.sqrt(max(map(np.mean, phase))), rel=0.03)
+    assert floor.peak_rms_action >= floor.rms_action
     # with the true state (no filter): the same loop on a = K x, and less action
     true = lqg_floor(orbit, b_action, gains, process_variance=q, sensor_noise=sigma, observe=None)
     x, acts = np.zeros((m, 3)), []
@@ -121,7 +125,7 @@ def test_the_lqg_floor_is_what_the_filtered_closed_loop_spends():
     assert true.rms_action == pytest.approx(np.sqrt(np.mean(acts)), rel=0.03)
     # noise-free, nothing to hold against; the floor grows with the sensor's noise
     quiet = lqg_floor(orbit, b_action, gains, process_variance=0.0, sensor_noise=0.0, observe=0)
-    assert quiet.rms_action < 1e-6
+    assert quiet.rms_action < 1e-3 * floor.rms_action  # σ is floored at SIGMA_FLOOR
     noisier = lqg_floor(orbit, b_action, gains, process_variance=q, sensor_noise=2 * sigma,
                         observe=0)
     assert noisier.rms_action > floor.rms_action

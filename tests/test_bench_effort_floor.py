@@ -1,4 +1,4 @@
-"""benchmarks/effort_floor.py: a run scored against the floor, its table and its bad input."""
+"""benchmarks/effort_floor.py (a run against the floor, its table, its bad input); its siblings' --table."""
 
 from __future__ import annotations
 
@@ -47,3 +47,14 @@ def test_table_without_its_results_file_is_one_sentence_and_exit_2(tmp_path, scr
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2 and f"--out '{bad}'" in proc.stderr
         assert "Traceback" not in proc.stderr
+
+
+def test_the_published_sensing_floor_lists_every_orbit_found():
+    proc = subprocess.run([sys.executable, str(SCRIPT.parent / "sensing_observability.py"), "--table"],
+                          capture_output=True, text=True, timeout=120, cwd=SCRIPT.parent.parent)
+    assert proc.returncode == 0, proc.stderr
+    rows = [r for r in proc.stdout.splitlines() if r.startswith("| period ")]
+    assert [r.split(" | ")[0] for r in rows] == [
+        "| period 1a", "| period 2a", "| period 4a", "| period 8a", "| period 12a", "| period 12b"]
+    # lqr's own design is the period-4 orbit; the "-p12" agents design on period 12a
+    assert "| lqr, lqr-ekf |" in rows[2] and "| lqr-p12, lqr-ekf-p12 |" in rows[4]

@@ -54,6 +54,16 @@ def test_design_picks_the_lowest_period_the_attractor_visits(design):
     assert all(r[1] > 1.0 and r[2] == 0.0 for r in design.rejected)
     assert o.period == 4 and o.residual < 1e-8 and o.n_unstable == 1
     assert design.reach >= 0.01
+    # orbit_design on the same orbit and trajectory is the design, reach included
+    from agents.controllers.privileged import orbit_design
+    from gear_env import dynamics as dyn
+
+    info = EnvInfo.from_env(_env())
+    traj = dyn.period_map(np.zeros(14), np.full(info.warmup_periods + 2000, OMEGA),
+                          params=info.params, steps_per_period=info.steps_per_period, record=2000)
+    again, min_kick = orbit_design(info, o, OMEGA, traj)
+    assert again.reach == design.reach and min_kick >= 0.0
+    np.testing.assert_array_equal(again.gains, design.gains)
     # Every phase's kick puts the linearised next point on the stable manifold.
     for i in range(4):
         j = (i + 1) % 4

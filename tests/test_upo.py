@@ -118,3 +118,22 @@ def test_bad_input_is_one_sentence():
         upo.find_periodic_orbit(np.zeros(14), OMEGA, 3, max_iter=1, steps_per_period=N)
     with pytest.raises(ValueError, match="`h` must be"):
         upo.map_jacobian(SEED_P1, OMEGA, h=0.0)
+
+
+def test_periodic_orbits_lists_each_distinct_orbit_once():
+    found = upo.periodic_orbits(OMEGA, periods=(1, 4), steps_per_period=N, n_points=300)
+    # the first is the one search_periodic_orbit returns; the period-1 saddle is there
+    first = upo.search_periodic_orbit(OMEGA, periods=(1, 4), steps_per_period=N, n_points=300)
+    np.testing.assert_array_equal(found[0].points, first.points)
+    assert [o.period for o in found] == sorted(o.period for o in found)
+    np.testing.assert_allclose(found[0].points[0], SEED_P1, atol=1e-6)
+    p4 = [o for o in found if o.period == 4]
+    assert p4 and all(upo.minimal_period(o) == 4 and o.n_unstable >= 1 for o in p4)
+    # no two are one orbit, and one orbit started at another of its points is the same
+    for i, a in enumerate(found):
+        for b in found[i + 1:]:
+            assert not upo.same_orbit(a, b)
+    shifted = upo.find_periodic_orbit(p4[0].points[2], OMEGA, 4, steps_per_period=N)
+    assert upo.same_orbit(p4[0], shifted)
+    with pytest.raises(ValueError, match="`atol` must be"):
+        upo.periodic_orbits(OMEGA, periods=(1,), atol=0.0)

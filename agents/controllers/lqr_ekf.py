@@ -41,6 +41,9 @@ from gear_env import _validate as v
 
 #: Index of x13 (the transmission error x_n) in the 14-state.
 X13 = 12
+#: lqg_floor's least sensor σ: its σ = 0 is this (states are O(0.1-1); the floor's RMS
+#: action at 1e-6 and at 1e-4 differ by 0.1 % on that period-12 orbit, measured).
+SIGMA_FLOOR = 1e-6
 #: Periods of the uncontrolled run whose mean and covariance are the filter's prior.
 PRIOR_POINTS = 2000
 
@@ -189,12 +192,16 @@ class LQGFloor:
         rms_deviation: √E ‖δx‖², the state's distance from the orbit.
         rms_error: √E ‖x̂ − x‖², the optimal filter's error.
         cycles: Sweeps around the orbit until stationary.
+        peak_rms_action: √(max_i E a_i²), the RMS action at the orbit's costliest phase i.
+            The band clips each action, so a phase above 1 saturates most of the time
+            even where the mean over the phases (``rms_action``) is inside the band.
     """
 
     rms_action: float
     rms_deviation: float
     rms_error: float
     cycles: int
+    peak_rms_action: float
 
 
 def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_variance: float,
@@ -217,14 +224,17 @@ def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_varianc
     minimum-energy gains whatever the weight), this is the LQG optimum. No causal law that
     reads the same observation holds the linearised orbit, in the stationary regime, with
     less action power. A band |a| ≤ 1 allows E a² ≤ 1, so ``rms_action > 1`` means no
-    observation-reading controller can hold this orbit there.
+    observation-reading controller can hold this orbit there. ``peak_rms_action`` is the
+    same loop's RMS action at its costliest phase (of these gains, not a bound).
 
     Args:
         orbit: A ``gear_env.analysis.upo`` orbit (``period``, ``jacobians``, ``d_omega``).
         b_action: (p, n) the map's derivative in the action at each point.
         gains: (p, n) the feedback gains K_i.
         process_variance: Variance of the mesh-frequency noise per period.
-        sensor_noise: The sensor's σ (> 0 keeps the recursion regular; 0 is floored at 1e-9).
+        sensor_noise: The sensor's σ (> 0 keeps the recursion regular; it is floored at
+            ``SIGMA_FLOOR``: at σ = 1e-9 a period-12 orbit's recursion at ω0 = 1.2 never
+            settled to ``rtol``, measured).
         observe: Index of the observed state (x13), or None for the true state: then there
             is no filter (x̂ = x, ``sensor_noise`` unused), and the floor is what holding
             the orbit costs against the mesh-frequency noise alone.
@@ -235,7 +245,7 @@ def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_varianc
         ValueError: If the closed loop does not settle (an unstabilised orbit).
     """
     q = v.nonnegative("process_variance", process_variance)
-    r = max(v.nonnegative("sensor_noise", sensor_noise), 1e-9) ** 2
+    r = max(v.nonnegative("sensor_noise", sensor_noise), SIGMA_FLOOR) ** 2
     p, n = int(orbit.period), np.shape(orbit.jacobians)[-1]
     h = np.zeros(n)
     if observe is not None:
@@ -270,7 +280,8 @@ def lqg_floor(orbit, b_action: np.ndarray, gains: np.ndarray, *, process_varianc
             if not np.all(np.isfinite(now)):
                 break
             if last is not None and np.all(np.abs(now - last) <= rtol * np.maximum(np.abs(now), 1e-300)):
-                return LQGFloor(float(now[0]), float(now[1]), float(now[2]), cycle)
+                return LQGFloor(float(now[0]), float(now[1]), float(now[2]), cycle,
+                                float(np.sqrt(max(acts))))
             last = now
     raise ValueError(f"`gains` must stabilise the orbit for the LQG floor: the closed loop did "
                      f"not settle in {max_cycles} cycles.")

@@ -330,6 +330,36 @@ def _lqr_gains(orbit, b_action: np.ndarray, weight: float, *, sweeps: int = 5000
                      f"orbit at omega={orbit.omega:g} within {sweeps} sweeps.")
 
 
+def orbit_design(info: EnvInfo, orbit, omega0: float, traj: np.ndarray, *,
+                 radius: float = OGY_RADIUS) -> tuple[OGYDesign, float]:
+    """The OGY design on a given orbit, and its reach along a trajectory.
+
+    Args:
+        info: The env's :class:`EnvInfo` (its band and control mode set ∂F/∂a).
+        orbit: A ``gear_env.analysis.upo.PeriodicOrbit`` of the env's map at ω0.
+        omega0: The operating point (∂Ω/∂a = ω0 max_detuning).
+        traj: (P, 14) Poincaré points of an uncontrolled trajectory.
+        radius: The neighbourhood radius.
+
+    Returns:
+        ``(design, min |kick|)``: the design with ``reach`` the fraction of ``traj``
+        inside ``radius`` with its kick inside the band (``rejected`` empty), and the
+        least |kick| along ``traj``.
+    """
+    if info.freq_index is not None:
+        b = np.asarray(orbit.d_omega) * omega0 * info.max_detuning  # ∂Ω/∂a = ω0 max_det
+        kind = "frequency"
+    else:
+        b = np.asarray(orbit.d_delta_xi) * 0.5 * info.max_damping  # ∂Δξ/∂a = max/2
+        kind = "damping"
+    design = OGYDesign(orbit=orbit, kind=kind, gains=_ogy_gains(orbit, b), b_action=b,
+                       reach=0.0, rejected=(), radius=radius)
+    kicks = np.array([design.kick(x)[1:] for x in traj])
+    usable = (kicks[:, 0] <= radius) & (np.abs(kicks[:, 1]) <= 1.0)
+    return (dataclasses.replace(design, reach=float(np.mean(usable))),
+            float(np.min(np.abs(kicks[:, 1]))))
+
+
 def ogy_design(
     info: EnvInfo,
     omega0: float,
@@ -378,20 +408,12 @@ def ogy_design(
                 transient=info.warmup_periods, n_points=n_points)
         except ValueError:
             continue
-        if kind == "frequency":
-            b = np.asarray(orbit.d_omega) * omega0 * info.max_detuning  # ∂Ω/∂a = ω0 max_det
-        else:
-            b = np.asarray(orbit.d_delta_xi) * 0.5 * info.max_damping  # ∂Δξ/∂a = max/2
-        design = OGYDesign(orbit=orbit, kind=kind, gains=_ogy_gains(orbit, b), b_action=b,
-                           reach=0.0, rejected=tuple(rejected), radius=radius)
-        kicks = np.array([design.kick(x)[1:] for x in traj])
-        usable = (kicks[:, 0] <= radius) & (np.abs(kicks[:, 1]) <= 1.0)
-        reach = float(np.mean(usable))
-        if reach >= min_reach:
-            design = dataclasses.replace(design, reach=reach)
+        design, min_kick = orbit_design(info, orbit, omega0, traj, radius=radius)
+        if design.reach >= min_reach:
+            design = dataclasses.replace(design, rejected=tuple(rejected))
             _OGY_CACHE[key] = design
             return design
-        rejected.append((p, float(np.min(np.abs(kicks[:, 1]))), reach))
+        rejected.append((p, min_kick, design.reach))
     raise ValueError(
         f"`omega0` must have a usable unstable periodic orbit for OGY, none of periods "
         f"{periods} found at omega0={omega0:g} (rejected (p, min kick, reach): {rejected})."

@@ -6,6 +6,9 @@ max_iter, h) -> PeriodicOrbit``
 ``search_periodic_orbit(omega; periods, params, steps_per_period, transient, n_points,
 candidates) -> PeriodicOrbit``
 
+``periodic_orbits(omega; the same, atol) -> tuple[PeriodicOrbit, ...]`` (every distinct
+orbit found, as ChaosTools.jl's ``periodicorbits``)
+
 The map is the kernel's RK4 period map ``F(x; Ω, Δξ)`` (`gear_env.dynamics.period_map`,
 one mesh period θ: 0 → 2π at constant Ω), 14-dimensional. A period-p orbit is a zero of
 ``G(x) = F^p(x) − x``; Newton's method solves ``(M − I) δ = −G(x)`` with the monodromy
@@ -300,6 +303,45 @@ def close_returns(points, period: int, k: int = 8) -> np.ndarray:
     return np.array(chosen, dtype=int)
 
 
+def _orbits_near(traj, omega, periods, params, steps_per_period, dxi, candidates, tol,
+                 unstable_only):
+    """Yield the orbits Newton finds from ``traj``'s close returns, lowest p first.
+
+    For each p in ``periods``, in order, Newton starts from the attractor's mean (p = 1
+    only) and from the ``candidates`` closest returns; an orbit is yielded when it is of
+    minimal period p (and has a multiplier |λ| > 1 if ``unstable_only``). Repeats of one
+    orbit are yielded again: the callers decide what is distinct.
+    """
+    for p in periods:
+        p = v.integer_at_least("period", p, 1)
+        if p >= len(traj):
+            continue
+        seeds = [traj[i] for i in close_returns(traj, p, candidates)]
+        if p == 1:
+            seeds.insert(0, traj.mean(axis=0))
+        for s in seeds:
+            try:
+                orbit = find_periodic_orbit(s, omega, p, params=params,
+                                            steps_per_period=steps_per_period, delta_xi=dxi,
+                                            tol=tol)
+            except ValueError:
+                continue
+            if orbit.n_unstable == 0 and unstable_only:
+                continue
+            if minimal_period(orbit) < p:
+                continue  # a lower-period orbit repeated: found (or missed) under its own p
+            yield orbit
+
+
+def _trajectory(omega, params, steps_per_period, x0, transient, n_points):
+    """The ``n_points`` Poincaré points after ``transient`` periods from ``x0`` (zeros)."""
+    transient = v.integer_at_least("transient", transient, 0)
+    n_points = v.integer_at_least("n_points", n_points, 2)
+    x_start = np.zeros(dyn.N_STATE) if x0 is None else dyn._state("x0", x0, batch=False)
+    return dyn.period_map(x_start, np.full(transient + n_points, omega), params=params,
+                          steps_per_period=steps_per_period, record=n_points)
+
+
 def search_periodic_orbit(
     omega: float,
     *,
@@ -326,6 +368,7 @@ def search_periodic_orbit(
     period-1 saddle of a period-doubled attractor often lies between its bands, where
     no close return comes) and from the ``candidates`` closest returns; the first orbit
     found is returned, so among the orbits found the lowest period wins.
+    :func:`periodic_orbits` returns every distinct one instead.
 
     Args:
         omega: Mesh frequency Ω (> 0).
@@ -348,33 +391,73 @@ def search_periodic_orbit(
     """
     params, dxi = _params(params, delta_xi)
     omega = v.positive("omega", omega)
-    transient = v.integer_at_least("transient", transient, 0)
-    n_points = v.integer_at_least("n_points", n_points, 2)
-    x_start = np.zeros(dyn.N_STATE) if x0 is None else dyn._state("x0", x0, batch=False)
-    traj = dyn.period_map(x_start, np.full(transient + n_points, omega), params=params,
-                          steps_per_period=steps_per_period, record=n_points)
-    tried = []
-    for p in periods:
-        p = v.integer_at_least("period", p, 1)
-        if p >= n_points:
-            continue
-        seeds = [traj[i] for i in close_returns(traj, p, candidates)]
-        if p == 1:
-            seeds.insert(0, traj.mean(axis=0))
-        for s in seeds:
-            try:
-                orbit = find_periodic_orbit(s, omega, p, params=params,
-                                            steps_per_period=steps_per_period, delta_xi=dxi,
-                                            tol=tol)
-            except ValueError:
-                continue
-            if orbit.n_unstable == 0 and unstable_only:
-                continue
-            if minimal_period(orbit) < p:
-                continue  # a lower-period orbit repeated: found (or missed) under its own p
-            return orbit
-        tried.append(p)
+    traj = _trajectory(omega, params, steps_per_period, x0, transient, n_points)
+    for orbit in _orbits_near(traj, omega, periods, params, steps_per_period, dxi,
+                              candidates, tol, unstable_only):
+        return orbit
     raise ValueError(
         f"`omega` must have an unstable periodic orbit of period in {tuple(periods)}, "
         f"none found at omega={omega:g} from {candidates} close returns each."
     )
+
+
+def same_orbit(a: PeriodicOrbit, b: PeriodicOrbit, atol: float = 1e-6) -> bool:
+    """Whether two orbits are one: the same period, and b's first point is one of a's."""
+    return (a.period == b.period
+            and bool(np.any(np.max(np.abs(a.points - b.points[0]), axis=1) < atol)))
+
+
+def periodic_orbits(
+    omega: float,
+    *,
+    periods=(1, 2, 3, 4, 5, 6, 7, 8),
+    params: ModelParams | None = None,
+    steps_per_period: int = 128,
+    delta_xi: float = 0.0,
+    x0=None,
+    transient: int = 200,
+    n_points: int = 2000,
+    candidates: int = 8,
+    tol: float = DEFAULT_TOL,
+    unstable_only: bool = True,
+    atol: float = 1e-6,
+) -> tuple[PeriodicOrbit, ...]:
+    """Every distinct (unstable) orbit found near a trajectory at Ω, lowest period first.
+
+    ``periodic_orbits(Ω; periods=1..8, ..., atol=1e-6) -> tuple[PeriodicOrbit, ...]``
+
+    The search of :func:`search_periodic_orbit` (the same trajectory, seeds and Newton),
+    run over all ``periods`` and all ``candidates`` seeds instead of stopping at the
+    first orbit, as ChaosTools.jl's ``periodicorbits`` lists all the orbits it finds.
+    Two finds are one orbit when they have the same period and a point in common to
+    ``atol`` (:func:`same_orbit`: an orbit started at another of its points). What it
+    finds depends on the trajectory: more ``n_points`` and ``candidates`` find more
+    orbits; an empty tuple means none was found, not that none exists.
+
+    Args:
+        omega: Mesh frequency Ω (> 0).
+        periods: Periods to try, in order.
+        params: The model.
+        steps_per_period: RK4 steps per period.
+        delta_xi: Added mesh damping.
+        x0: (14,) start of the trajectory; zeros if None.
+        transient: Periods discarded before the close returns are looked for.
+        n_points: Periods searched for close returns.
+        candidates: Close returns tried per period.
+        tol: Newton's tolerance.
+        unstable_only: Skip orbits without a multiplier |λ| > 1.
+        atol: Max-norm distance under which two points are one.
+
+    Returns:
+        The distinct orbits, in the order found (period by period, closest return first).
+    """
+    params, dxi = _params(params, delta_xi)
+    omega = v.positive("omega", omega)
+    atol = v.positive("atol", atol)
+    traj = _trajectory(omega, params, steps_per_period, x0, transient, n_points)
+    found: list[PeriodicOrbit] = []
+    for orbit in _orbits_near(traj, omega, periods, params, steps_per_period, dxi,
+                              candidates, tol, unstable_only):
+        if not any(same_orbit(f, orbit, atol) for f in found):
+            found.append(orbit)
+    return tuple(found)
