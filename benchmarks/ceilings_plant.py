@@ -15,12 +15,9 @@ kill).
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
 import sys
 
-from _results import read_results, score_cell, table
+from _results import parse_results_args, read_results, results_parser, resumed, score_cell, table
 
 PLANT = "gear_env/Plant-test-v0"
 # label: (env id, env keywords)
@@ -53,15 +50,10 @@ def _agent(spec: str, env):
 
 def main(argv=None) -> int:
     """Entry point."""
-    p = argparse.ArgumentParser(prog="python benchmarks/ceilings_plant.py",
-                                description=__doc__.split("\n")[0])
-    p.add_argument("--episodes", type=int, default=10)
+    p = results_parser("ceilings_plant.py", __doc__, "docs/results/ceilings_plant.json")
     p.add_argument("--agents", nargs="+", default=list(AGENTS))
     p.add_argument("--configs", nargs="+", default=list(CONFIGS), help="labels of CONFIGS")
-    p.add_argument("--out", default="docs/results/ceilings_plant.json")
-    p.add_argument("--table", action="store_true",
-                   help="print the results file as a Markdown table and exit")
-    args = p.parse_args(argv)
+    args = parse_results_args(p, argv)
     if args.table:
         data = read_results(p, args.out)
         print(f"Closed-loop regular fraction (mean effort), {data['episodes']} episodes from "
@@ -73,12 +65,8 @@ def main(argv=None) -> int:
     from gear_env import suite
 
     seed = suite.get(ENV_ID).eval_seed  # TEST_SEED, the eval seed of every test split
-    data = {"env_id": ENV_ID, "seed": seed, "episodes": args.episodes, "cells": {}}
-    if os.path.exists(args.out):
-        with open(args.out) as fh:
-            old = json.load(fh)
-        if old.get("episodes") == args.episodes and old.get("seed") == seed:
-            data = old
+    data = resumed(args.out, {"env_id": ENV_ID, "seed": seed, "episodes": args.episodes,
+                              "cells": {}}, "episodes", "seed")
     for label in args.configs:
         env_id, kw = CONFIGS[label]
         for agent in args.agents:

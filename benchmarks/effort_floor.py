@@ -24,13 +24,10 @@ a rerun skips the runs it already holds (resume after a kill).
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
 import sys
 from pathlib import Path
 
-from _results import read_results, write_atomic
+from _results import parse_results_args, read_results, results_parser, resumed, write_atomic
 
 SPLITS = ("gear_env/Fixed-test-small-v1", "gear_env/Windows-extrap-small-v1")
 #: Steps at the end of a regular episode taken as its held phase (of 256).
@@ -117,21 +114,11 @@ def table(data: dict) -> str:
 
 def main(argv=None) -> int:
     """Entry point."""
-    p = argparse.ArgumentParser(prog="python benchmarks/effort_floor.py",
-                                description=__doc__.split("\n")[0])
+    p = results_parser("effort_floor.py", __doc__, "docs/results/effort_floor.json")
     p.add_argument("--runs", default="runs/benchmark",
                    help="agents.benchmark's --runs: RUNS/<split>/<agent>/seed*/ (default runs/benchmark)")
     p.add_argument("--agent", default="sac-obs-economy", help="the learned agent's runs to score")
-    p.add_argument("--episodes", type=int, default=10,
-                   help="held-out test episodes per run, from the split's eval seed "
-                        "(default 10, the benchmark's)")
-    p.add_argument("--out", default="docs/results/effort_floor.json",
-                   help="the results file, written atomically after each cell and resumed from "
-                        "(default docs/results/effort_floor.json)")
-    p.add_argument("--table", action="store_true", help="print the results file as a Markdown table and exit")
-    args = p.parse_args(argv)
-    if args.episodes < 1:
-        p.error(f"--episodes must be at least 1, got {args.episodes}")
+    args = parse_results_args(p, argv)
     if args.table:
         data = read_results(p, args.out)
         print(f"Held-phase effort (mean a² of the last {data['held']} steps of each regular "
@@ -145,12 +132,8 @@ def main(argv=None) -> int:
         p.error(f"--runs {args.runs!r} holds no run of {args.agent!r}: expected "
                 f"{args.runs}/<split>/{args.agent}/seed*/ (agents.benchmark --runs)")
 
-    data = {"held": HELD, "episodes": args.episodes, "cells": {}}
-    if os.path.exists(args.out):
-        with open(args.out) as fh:
-            old = json.load(fh)
-        if old.get("episodes") == args.episodes and old.get("held") == HELD:
-            data = old
+    data = resumed(args.out, {"held": HELD, "episodes": args.episodes, "cells": {}},
+                   "episodes", "held")
     cache: dict = {}
     try:
         _score_all(data, args, runs, cache)

@@ -35,13 +35,18 @@ after every cell and a rerun skips the cells it already holds (resume after a ki
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
 import sys
 
 import numpy as np
-from _results import read_results, score_cell, table, write_atomic
+from _results import (
+    parse_results_args,
+    read_results,
+    results_parser,
+    resumed,
+    score_cell,
+    table,
+    write_atomic,
+)
 
 ENV_ID = "gear_env/Sensing-test-small-v1"
 SIGMAS = (0.0, 0.005, 0.01, 0.02, 0.04)
@@ -180,16 +185,9 @@ def error_table(data: dict) -> str:
 
 def main(argv=None) -> int:
     """Entry point."""
-    p = argparse.ArgumentParser(prog="python benchmarks/sensing_observability.py",
-                                description=__doc__.split("\n")[0])
-    p.add_argument("--episodes", type=int, default=10)
+    p = results_parser("sensing_observability.py", __doc__, "docs/results/sensing_observability.json")
     p.add_argument("--agents", nargs="+", default=list(AGENTS), choices=AGENTS)
-    p.add_argument("--out", default="docs/results/sensing_observability.json")
-    p.add_argument("--table", action="store_true",
-                   help="print the results file as Markdown tables and exit")
-    args = p.parse_args(argv)
-    if args.episodes < 1:
-        p.error(f"--episodes must be at least 1, got {args.episodes}")
+    args = parse_results_args(p, argv)
     if args.table:
         data = read_results(p, args.out)
         print(f"Closed-loop regular fraction (mean effort) on {ENV_ID} at sensor noise σ, "
@@ -209,13 +207,8 @@ def main(argv=None) -> int:
     from gear_env import suite
 
     seed = suite.get(ENV_ID).eval_seed
-    data = {"env_id": ENV_ID, "seed": seed, "episodes": args.episodes, "cells": {},
-            "filter_error": {}}
-    if os.path.exists(args.out):
-        with open(args.out) as fh:
-            old = json.load(fh)
-        if old.get("episodes") == args.episodes and old.get("seed") == seed:
-            data = {**data, **old}
+    data = resumed(args.out, {"env_id": ENV_ID, "seed": seed, "episodes": args.episodes,
+                              "cells": {}, "filter_error": {}}, "episodes", "seed")
     for sigma in SIGMAS:
         label = _label(sigma)
         if label not in data["filter_error"]:

@@ -37,7 +37,8 @@ def test_no_runs_is_one_sentence_and_exit_2(tmp_path):
     assert "Traceback" not in proc.stderr
 
 
-@pytest.mark.parametrize("script", ["effort_floor.py", "sensing_observability.py", "ceilings_plant.py"])
+@pytest.mark.parametrize("script", ["effort_floor.py", "sensing_observability.py", "ceilings_plant.py",
+                                    "residual_gauge.py"])
 def test_table_without_its_results_file_is_one_sentence_and_exit_2(tmp_path, script):
     bad = tmp_path / "o.json"
     for content in (None, "{not json"):
@@ -58,3 +59,18 @@ def test_the_published_sensing_floor_lists_every_orbit_found():
         "| period 1a", "| period 2a", "| period 4a", "| period 8a", "| period 12a", "| period 12b"]
     # lqr's own design is the period-4 orbit; the "-p12" agents design on period 12a
     assert "| lqr, lqr-ekf |" in rows[2] and "| lqr-p12, lqr-ekf-p12 |" in rows[4]
+
+
+def test_residual_gauge_scores_one_cell_with_its_residual(tmp_path, monkeypatch):
+    spec = importlib.util.spec_from_file_location("residual_gauge", SCRIPT.parent / "residual_gauge.py")
+    gauge = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gauge)
+    monkeypatch.setattr(gauge, "SPLITS", ("gear_env/Fixed-test-small-v1",))
+    monkeypatch.setattr(gauge, "AGENTS", ("no-control",))
+    out = tmp_path / "g.json"
+    assert gauge.main(["--episodes", "1", "--out", str(out)]) == 0
+    cell = json.loads(out.read_text())["cells"]["gear_env/Fixed-test-small-v1 | no-control"]
+    # no control: an episode's return is minus its residuals (effort weight 0), all chaotic
+    assert cell["regular_fraction"] == 0.0 and cell["mean_residual_regular"] is None
+    assert 0.03 < cell["mean_residual"] < 0.1 and cell["seed"] == 2_000_000
+    assert "| Fixed-test-small-v1 | no-control | 0.00 |" in gauge.gauge_table(json.loads(out.read_text()))
