@@ -244,3 +244,19 @@ def test_a_schedule_without_the_native_vector_env_is_refused_in_one_sentence(tmp
                                          r"GearDummyVecEnv; Gymnasium 0.29 has none .* needs "
                                          r"Gymnasium 1.x\.$"):
         _adapt_run(tmp_path, 256, [])
+
+
+def test_the_guard_lets_the_weight_fall_after_the_window_and_never_rise():
+    for guard, beyond, at_best in ((False, 0.2, 0.2), (True, 0.2 * np.exp(-1.5 * 100 / 1e5), None)):
+        cb = effort.EffortAdapt(1000, window=4, guard=guard)
+        cb.start, cb.weight_now, cb.best, cb._last_update = 0.01, 0.2, 0.02, 800
+        cb._window.extend([0.03] * 4)  # far beyond the limit 0.022: g = -1
+        cb.num_timesteps = 900  # progress 0.9, after `until`
+        assert cb.value() == pytest.approx(beyond, rel=1e-12)
+        fallen = cb.weight_now
+        cb._window.extend([0.02] * 4)  # back at its best: g = +1, and no rise after `until`
+        cb.num_timesteps = 1000
+        assert cb.value() == (at_best if at_best is not None else fallen)
+    assert effort.check_adapt({"guard": True})["guard"] is True
+    with pytest.raises(ValueError, match="`effort_adapt.guard` must be true or false, got 'yes'"):
+        effort.check_adapt({"guard": "yes"})

@@ -138,7 +138,7 @@ def record(spec: Mapping[str, float], start: float) -> dict[str, Any]:
 
 #: The adaptive weight's defaults (:func:`check_adapt`).
 ADAPT_DEFAULTS = {"slack": 0.1, "rate": 1.5, "begin": 0.25, "until": 0.75, "window": 512,
-                  "max_weight": 1.0}
+                  "max_weight": 1.0, "guard": False}
 
 
 def check_adapt(spec: Mapping[str, Any] | None) -> dict[str, float] | None:
@@ -163,7 +163,10 @@ def check_adapt(spec: Mapping[str, Any] | None) -> dict[str, float] | None:
            "begin": v.nonnegative("effort_adapt.begin", s["begin"]),
            "until": v.finite("effort_adapt.until", s["until"]),
            "window": v.integer_at_least("effort_adapt.window", s["window"], 1),
-           "max_weight": v.positive("effort_adapt.max_weight", s["max_weight"])}
+           "max_weight": v.positive("effort_adapt.max_weight", s["max_weight"]),
+           "guard": s["guard"]}
+    if not isinstance(out["guard"], bool):
+        raise ValueError(f"`effort_adapt.guard` must be true or false, got {s['guard']!r}.")
     if not out["begin"] < out["until"] <= 1.0:
         raise ValueError(f"`effort_adapt` must have 0 <= begin < until <= 1, got begin "
                          f"{s['begin']!r} and until {s['until']!r}.")
@@ -205,9 +208,18 @@ class EffortAdapt(SettingSchedule):
     **Resume.** The state (weight, best, the window) is written beside each checkpoint,
     ``checkpoints/effort_adapt_<steps>_steps.json``, and read back by a resumed run.
 
+    **The guard** (``guard: true``; off in the shipped entry). Without it the weight
+    stays, from ``until`` on, where the window left it. An off-policy agent's residual
+    lags the weight by about its replay buffer, so a weight that rose too far shows only
+    after ``until`` and is then kept. Measured with slack 0.2 and 0.5 (6 runs on Fixed
+    and Windows, from-scratch.md): the residual crossed its limit at 0.69-0.75 of the
+    budget, with the weight at 0.29-1.0, and every run ended at no control. With the
+    guard, from ``until`` on the weight may still fall (the same step, never up) while
+    the residual is beyond the limit.
+
     Args:
         total_timesteps: The run's budget.
-        slack, rate, begin, until, window, max_weight: See ``ADAPT_DEFAULTS``.
+        slack, rate, begin, until, window, max_weight, guard: See ``ADAPT_DEFAULTS``.
         save_dir: Where the state goes beside the checkpoints (None: not saved).
         save_every: Vector steps between saves (the CheckpointCallback's period).
         resume_steps: The checkpoint a resumed run continues from (None: a new run).
@@ -215,11 +227,11 @@ class EffortAdapt(SettingSchedule):
 
     def __init__(self, total_timesteps: int, *, slack: float = 0.1, rate: float = 1.5,
                  begin: float = 0.25, until: float = 0.75, window: int = 512,
-                 max_weight: float = 1.0, save_dir=None, save_every: int = 1,
-                 resume_steps: int | None = None, verbose: int = 0):
+                 max_weight: float = 1.0, guard: bool = False, save_dir=None,
+                 save_every: int = 1, resume_steps: int | None = None, verbose: int = 0):
         super().__init__(total_timesteps, verbose)
         spec = check_adapt({"slack": slack, "rate": rate, "begin": begin, "until": until,
-                            "window": window, "max_weight": max_weight})
+                            "window": window, "max_weight": max_weight, "guard": guard})
         self.spec = spec
         self.save_dir = None if save_dir is None else Path(save_dir)
         self.save_every = v.integer_at_least("save_every", save_every, 1)
@@ -268,11 +280,14 @@ class EffortAdapt(SettingSchedule):
         if res is not None:
             self.best = min(self.best, res)
             p = self.progress
-            if (self._last_update is not None and self.spec["begin"] <= p < self.spec["until"]):
-                self.weight_now = adapt_step(
+            inside = self.spec["begin"] <= p < self.spec["until"]
+            guarded = self.spec["guard"] and p >= self.spec["until"]
+            if self._last_update is not None and (inside or guarded):
+                step = adapt_step(
                     self.weight_now, res, self.best, slack=self.spec["slack"],
                     rate=self.spec["rate"], env_steps=now - self._last_update, start=self.start,
                     max_weight=self.spec["max_weight"])
+                self.weight_now = step if inside else min(step, self.weight_now)
         self._last_update = now
         return self.weight_now
 
