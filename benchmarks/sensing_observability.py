@@ -137,9 +137,10 @@ def floor_cells(data: dict, path: str) -> None:
             floors[name] = cell
             write_atomic(path, data)
             continue
-        lo, hi = 0.0, max(SIGMAS)  # the σ where the floor's RMS action is the band's 1
-        if floor(lo).rms_action >= 1.0 or floor(hi).rms_action <= 1.0:
-            edge = lo if floor(lo).rms_action >= 1.0 else None
+        lo, hi = min(SIGMAS), max(SIGMAS)  # the σ where the floor's RMS action is the band's 1
+        at_lo, at_hi = (cell["sigmas"][_label(x)]["rms_action"] for x in (lo, hi))  # computed above
+        if at_lo >= 1.0 or at_hi <= 1.0:
+            edge = lo if at_lo >= 1.0 else None
         else:
             while hi - lo > 1e-4:
                 mid = 0.5 * (lo + hi)

@@ -125,7 +125,7 @@ def test_the_lqg_floor_is_what_the_filtered_closed_loop_spends():
     assert true.rms_action == pytest.approx(np.sqrt(np.mean(acts)), rel=0.03)
     # noise-free, nothing to hold against; the floor grows with the sensor's noise
     quiet = lqg_floor(orbit, b_action, gains, process_variance=0.0, sensor_noise=0.0, observe=0)
-    assert quiet.rms_action < 1e-3 * floor.rms_action  # σ is floored at SIGMA_FLOOR
+    assert quiet.rms_action < 1e-5  # σ is floored at SIGMA_FLOOR: 3.2e-6 here, measured
     noisier = lqg_floor(orbit, b_action, gains, process_variance=q, sensor_noise=2 * sigma,
                         observe=0)
     assert noisier.rms_action > floor.rms_action
